@@ -1,0 +1,337 @@
+"""The planning problem over the tower world (implements :class:`towerbench.problem_api.ProblemAPI`).
+
+Two spaces:
+
+* ``task`` — the paper's formulation: a state is the tool-tip position (world frame, 3-D) with the
+  query's fixed tool orientation; it maps to joints by analytic IK on the query's fixed branch, so
+  every planner sees the same problem. A state is valid when IK succeeds inside the joint limits and
+  the configuration is collision-free.
+* ``joint`` — the 6-D configuration space inside the joint limits (the OMPL standard).
+
+Motion validity never steps over a thin member: consecutive checked configurations are chosen so that
+no point of the arm moves more than ``max_sweep`` (default 2.5 mm, half the thinnest 5 mm flange),
+using the conservative bound ``Σ_i r_i |Δq_i|`` where ``r_i`` bounds the distance of any arm point from
+joint axis ``i``. In task space the straight end-effector segment is sampled and refined until that
+holds; if IK jumps (a branch discontinuity near a singularity) the motion is invalid.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from towerbench import robot as rb
+from towerbench.errors import ConfigError, InvalidStateError
+from towerbench.queries import Query, get_query
+from towerbench.types import BoolArray, FloatArray, State
+from towerbench.world import World
+
+SPACES = ("task", "joint")
+#: Longest distance any arm point may move between two checked configurations (m).
+DEFAULT_MAX_SWEEP = 0.0025
+#: Upper bound of the arm's collision radii (m); checked against the robot geometry in the tests.
+MAX_LINK_RADIUS = 0.07
+
+
+def arm_reach() -> float:
+    """Distance from the shoulder (joint 2) to the farthest tool-tip position (m)."""
+    return float(rb.MDH_A[2] + rb.MDH_D[3] + rb.MDH_D[5] + rb.TOOL_LENGTH)
+
+
+def joint_sweep_radii() -> FloatArray:
+    """Conservative ``r_i``: an upper bound on the distance of any arm point from joint axis ``i``.
+
+    It is the length of the kinematic chain beyond joint ``i`` (MDH offsets, the tool) plus the largest
+    collision radius, with 2 cm slack for geometry that extends behind a joint.
+    """
+    seg = np.hypot(rb.MDH_A, rb.MDH_D)  # offset frame i-1 -> frame i
+    # distance beyond joint i: offsets of frames i+1..6 plus the tool
+    beyond = np.array([seg[i + 1 :].sum() for i in range(6)]) + rb.TOOL_LENGTH
+    return beyond + MAX_LINK_RADIUS + 0.02
+
+
+class PlanningProblem:
+    """A query of a region in one space, over a :class:`World`.
+
+    Args:
+        world: The world (owns the PyBullet client); the problem never exposes it to planners.
+        query: The start/goal query.
+        space: ``"task"`` or ``"joint"``.
+        max_sweep: Largest arm-point displacement between checked configurations (m).
+        validate: Check start and goal on construction and raise :class:`InvalidStateError`.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        query: Query,
+        space: str = "task",
+        max_sweep: float = DEFAULT_MAX_SWEEP,
+        validate: bool = False,
+    ) -> None:
+        if space not in SPACES:
+            raise ConfigError(f"unknown space {space!r}; choose one of {SPACES}")
+        if not max_sweep > 0:
+            raise ConfigError(f"max_sweep must be positive, got {max_sweep}")
+        self._world = world
+        self.query = query
+        self.space = space
+        self.max_sweep = float(max_sweep)
+        self._radii = joint_sweep_radii()
+        self.n_config_checks = 0
+        self.n_motion_checks = 0
+        self.n_ik_failures = 0
+        base_rot = world.base_pose[:3, :3]
+        self._tool_rot_base = base_rot.T @ np.asarray(query.tool_rotation, float)
+        if space == "task":
+            self.dim = 3
+            shoulder = world.base_pose[:3, :3] @ np.array([0.0, 0.0, rb.MDH_D[0]]) + world.base_pose[:3, 3]
+            reach = arm_reach()
+            self.lower = shoulder - reach
+            self.upper = shoulder + reach
+            self.start = np.asarray(query.start_position, float).copy()
+            self.goal = np.asarray(query.goal_position, float).copy()
+            self.resolution = self.max_sweep
+        else:
+            self.dim = 6
+            self.lower = np.asarray(rb.JOINT_LOWER, float).copy()
+            self.upper = np.asarray(rb.JOINT_UPPER, float).copy()
+            self.start = self._joints_or_ik(query.start_joints, query.start_position, "start")
+            self.goal = self._joints_or_ik(query.goal_joints, query.goal_position, "goal")
+            self.resolution = self.max_sweep / float(np.linalg.norm(self._radii))
+        if validate:
+            self.validate()
+
+    # ------------------------------------------------------------------ helpers
+    def _joints_or_ik(self, joints: FloatArray, position: FloatArray, which: str) -> FloatArray:
+        joints = np.asarray(joints, float)
+        if joints.shape == (6,) and np.isfinite(joints).all():
+            return joints.copy()
+        q = self._ik(np.asarray(position, float)[None])
+        if q is None or not np.isfinite(q[0]).all():
+            raise InvalidStateError(which, "unreachable", f"no IK on branch {self.query.branch}")
+        return q[0]
+
+    def _ik(self, positions: FloatArray) -> FloatArray | None:
+        """IK on the query's branch for world positions ``(n, 3)``; rows that fail are NaN."""
+        p_base = (positions - self._world.base_pose[:3, 3]) @ self._world.base_pose[:3, :3]
+        t = np.broadcast_to(np.eye(4), (len(positions), 4, 4)).copy()
+        t[:, :3, :3] = self._tool_rot_base
+        t[:, :3, 3] = p_base
+        q, ok = rb.ik_branch(t, self.query.branch)
+        q = np.array(q, float)
+        q[~np.asarray(ok, bool)] = np.nan
+        return q
+
+    def validate(self) -> None:
+        """Raise :class:`InvalidStateError` if start or goal is out of bounds, unreachable or in collision."""
+        for which, x in (("start", self.start), ("goal", self.goal)):
+            if np.any(x < self.lower - 1e-12) or np.any(x > self.upper + 1e-12):
+                reason = "joint_limits" if self.space == "joint" else "out_of_bounds"
+                raise InvalidStateError(which, reason, f"{np.round(x, 4).tolist()}")
+            q = self.to_joints(x)
+            if q is None:
+                raise InvalidStateError(which, "unreachable", f"no IK on branch {self.query.branch} within limits")
+            if self._world.in_collision(q):
+                contacts = self._world.contacts(q)
+                detail = ", ".join(f"{a}–{m} {d * 1000:.1f} mm" for a, m, d in contacts[:3]) or "self-collision"
+                raise InvalidStateError(which, "collision", detail)
+
+    # ------------------------------------------------------------------ ProblemAPI
+    def to_joints(self, x: State) -> FloatArray | None:
+        """Joint vector of state ``x`` (task: IK on the query's branch), or None if unreachable."""
+        if self.space == "joint":
+            return np.asarray(x, float)
+        q = self._ik(np.asarray(x, float)[None])[0]
+        return None if np.isnan(q).any() else q
+
+    def to_joints_batch(self, xs: FloatArray) -> FloatArray:
+        """Joint vectors of rows of ``xs``; rows without IK are NaN."""
+        xs = np.atleast_2d(np.asarray(xs, float))
+        return xs.copy() if self.space == "joint" else self._ik(xs)
+
+    def ee_position(self, x: State) -> FloatArray:
+        """Tool-tip world position of state ``x``."""
+        return np.asarray(x, float).copy() if self.space == "task" else self._world.ee_position(np.asarray(x))
+
+    def _in_bounds(self, xs: FloatArray) -> BoolArray:
+        return np.all((xs >= self.lower) & (xs <= self.upper), axis=1)
+
+    def is_valid(self, x: State) -> bool:
+        return bool(self.is_valid_batch(np.asarray(x, float)[None])[0])
+
+    def is_valid_batch(self, xs: FloatArray) -> BoolArray:
+        xs = np.atleast_2d(np.asarray(xs, float))
+        self.n_config_checks += len(xs)
+        ok = self._in_bounds(xs) & np.isfinite(xs).all(axis=1)
+        qs = self.to_joints_batch(xs)
+        ok &= ~np.isnan(qs).any(axis=1)
+        for i in np.flatnonzero(ok):
+            ok[i] = not self._world.in_collision(qs[i])
+        return ok
+
+    def sweep(self, dq: FloatArray) -> FloatArray:
+        """Conservative bound on arm-point displacement for joint steps ``dq`` (rows)."""
+        return np.abs(np.atleast_2d(dq)) @ self._radii
+
+    def edge_joints(self, a: State, b: State, max_sweep: float | None = None) -> FloatArray | None:
+        """Joint configurations to check along the straight motion a→b, or None if it is infeasible.
+
+        Consecutive configurations move no arm point more than ``max_sweep``.
+        """
+        max_sweep = self.max_sweep if max_sweep is None else max_sweep
+        a = np.asarray(a, float)
+        b = np.asarray(b, float)
+        if self.space == "joint":
+            n = max(1, math.ceil(float(self.sweep(b - a)[0]) / max_sweep))
+            t = np.linspace(0.0, 1.0, n + 1)[:, None]
+            return a + t * (b - a)
+        # task space: sample the segment, refine where IK moves the arm too far per step
+        n = max(1, math.ceil(float(np.linalg.norm(b - a)) / max_sweep))
+        t = np.linspace(0.0, 1.0, n + 1)
+        for _ in range(6):
+            qs = self._ik(a + t[:, None] * (b - a))
+            if np.isnan(qs).any():
+                self.n_ik_failures += 1
+                return None
+            s = self.sweep(np.diff(qs, axis=0))
+            k = np.ceil(s / max_sweep).astype(int)
+            if (k <= 1).all():
+                return qs
+            if (np.diff(t)[k > 1] < 1e-7).any():  # IK jumps: branch discontinuity
+                return None
+            parts = [t[:1]]
+            for i in range(len(k)):
+                parts.append(np.linspace(t[i], t[i + 1], max(1, k[i]) + 1)[1:])
+            t = np.concatenate(parts)
+        return None
+
+    def _configs_free(self, qs: FloatArray) -> bool:
+        # check the middle first, then bisect outward: collisions are found early on average
+        n = len(qs)
+        order = _bisection_order(n)
+        w = self._world
+        for i in order:
+            self.n_config_checks += 1
+            if w.in_collision(qs[i]):
+                return False
+        return True
+
+    def is_motion_valid(self, a: State, b: State) -> bool:
+        self.n_motion_checks += 1
+        a = np.asarray(a, float)
+        b = np.asarray(b, float)
+        if not (self._in_bounds(np.stack([a, b])).all()):
+            return False
+        qs = self.edge_joints(a, b)
+        return qs is not None and self._configs_free(qs)
+
+    def is_motion_valid_batch(self, a: FloatArray, b: FloatArray) -> BoolArray:
+        a = np.atleast_2d(a)
+        b = np.atleast_2d(b)
+        return np.array([self.is_motion_valid(x, y) for x, y in zip(a, b)], dtype=bool)
+
+    def distance(self, a: State, b: State) -> float:
+        return float(np.linalg.norm(np.asarray(a, float) - np.asarray(b, float)))
+
+    def sample(self, rng: np.random.Generator) -> State:
+        return rng.uniform(self.lower, self.upper)
+
+    def jacobian(self, q: FloatArray) -> FloatArray:
+        """Geometric Jacobian (base frame, rows linear; angular) at the tool tip."""
+        return rb.jacobian(np.asarray(q, float))
+
+    def manipulability(self, q: FloatArray) -> float:
+        return float(rb.manipulability(np.asarray(q, float)))
+
+    def manipulability_batch(self, qs: FloatArray) -> FloatArray:
+        """Yoshikawa manipulability of rows of ``qs``."""
+        return np.asarray(rb.manipulability(np.atleast_2d(np.asarray(qs, float))), float)
+
+    @property
+    def manipulability_max(self) -> float:
+        return float(rb.C_MAX)
+
+    def clearance(self, x: State) -> float:
+        q = self.to_joints(x)
+        return -math.inf if q is None else self._world.clearance(q)
+
+    def dense_check(self, path: FloatArray) -> tuple[bool, int]:
+        """Re-check a path with the exact PyBullet checker at half the planning resolution."""
+        path = np.atleast_2d(np.asarray(path, float))
+        if len(path) == 0 or not np.allclose(path[0], self.start) or not np.allclose(path[-1], self.goal):
+            return False, 0
+        q0 = self.to_joints(path[0])
+        if q0 is None or self._world.in_collision(q0):
+            return False, 0
+        for i in range(len(path) - 1):
+            qs = self.edge_joints(path[i], path[i + 1], self.max_sweep / 2)
+            if qs is None or any(self._world.in_collision(q) for q in qs):
+                return False, i
+        return True, -1
+
+    def path_joints(self, path: FloatArray, max_sweep: float | None = None) -> FloatArray:
+        """The densely interpolated joint path along planning-space waypoints (for metrics/execution)."""
+        path = np.atleast_2d(np.asarray(path, float))
+        out = [self.to_joints(path[0])[None]]
+        for i in range(len(path) - 1):
+            qs = self.edge_joints(path[i], path[i + 1], max_sweep)
+            if qs is None:
+                raise InvalidStateError("path", "unreachable", f"segment {i} has no continuous IK")
+            out.append(qs[1:])
+        return np.concatenate(out)
+
+    @property
+    def world(self) -> World:
+        """The underlying world (for the benchmark, rendering and execution; not for planners)."""
+        return self._world
+
+
+def _bisection_order(n: int) -> list[int]:
+    """Indices 0..n-1 in van der Corput-like order: ends first, then midpoints recursively."""
+    if n <= 2:
+        return list(range(n))
+    order = [0, n - 1]
+    seen = {0, n - 1}
+    segs = [(0, n - 1)]
+    while segs:
+        nxt = []
+        for lo, hi in segs:
+            if hi - lo > 1:
+                m = (lo + hi) // 2
+                if m not in seen:
+                    order.append(m)
+                    seen.add(m)
+                nxt += [(lo, m), (m, hi)]
+        segs = nxt
+    return order
+
+
+def make_problem(
+    region: int | str = 2,
+    query: int | Query = 0,
+    space: str = "task",
+    margin: float = 0.005,
+    world: World | None = None,
+    validate: bool = True,
+    **kwargs: float,
+) -> PlanningProblem:
+    """Build the planning problem for ``(region, query, space, margin)``.
+
+    Args:
+        region: Region id or name.
+        query: Index into the region's frozen query set, or a :class:`Query`.
+        space: ``"task"`` or ``"joint"``.
+        margin: Collision margin (m) when a new world is created.
+        world: Reuse this world (its region and margin win) instead of creating one.
+        validate: Raise :class:`InvalidStateError` for an invalid start or goal.
+        **kwargs: Passed to :class:`PlanningProblem` (e.g. ``max_sweep``).
+
+    Raises:
+        UnknownRegionError, QueryError, InvalidStateError, ConfigError.
+    """
+    if world is None:
+        world = World(region, margin=margin)
+    q = query if isinstance(query, Query) else get_query(world.region.id, int(query))
+    return PlanningProblem(world, q, space, validate=validate, **kwargs)

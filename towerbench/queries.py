@@ -1,0 +1,167 @@
+"""Query sets: frozen start/goal pairs per region, stored in ``assets/queries`` with content hashes.
+
+A query is a start and a goal end-effector position (world frame, metres) with one fixed tool
+orientation and one IK branch, plus the joint vectors that the branch gives at both ends. Every
+planner — task or joint space — sees exactly these.
+
+File format (``assets/queries/region<N>.json``, also embedded in an exported ``scene.json``)::
+
+    {"format": "towerbench-queries/1", "region": 2, "queries": [
+        {"id": 0, "name": "r2-q00",
+         "tool_rotation": [[..], [..], [..]],        # 3×3 world-frame tool orientation (rows)
+         "branch": 3,                                 # IK branch (see towerbench.robot.kinematics)
+         "start": {"position": [x, y, z], "joints": [q1, .., q6]},
+         "goal":  {"position": [x, y, z], "joints": [q1, .., q6]},
+         "straight_line_free": false}, ...]}
+
+The SHA-256 of each file's canonical ``queries`` content is kept in ``assets/queries/index.json``
+and checked on load: a mismatch raises :class:`towerbench.errors.AssetError`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from towerbench.errors import AssetError, QueryError
+from towerbench.resources import asset_path
+from towerbench.types import FloatArray
+
+FORMAT = "towerbench-queries/1"
+
+
+@dataclass(frozen=True)
+class Query:
+    """One planning query (world frame, SI units)."""
+
+    id: int
+    name: str
+    tool_rotation: FloatArray
+    branch: int
+    start_position: FloatArray
+    goal_position: FloatArray
+    start_joints: FloatArray
+    goal_joints: FloatArray
+    straight_line_free: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict in the query-set format."""
+        return {
+            "id": self.id,
+            "name": self.name,
+            "tool_rotation": np.asarray(self.tool_rotation).tolist(),
+            "branch": int(self.branch),
+            "start": {"position": list(map(float, self.start_position)), "joints": list(map(float, self.start_joints))},
+            "goal": {"position": list(map(float, self.goal_position)), "joints": list(map(float, self.goal_joints))},
+            "straight_line_free": bool(self.straight_line_free),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], where: str = "query") -> Query:
+        """Parse one query dict, raising :class:`QueryError` that says what is wrong and where."""
+        try:
+            rot = np.asarray(d["tool_rotation"], float)
+            q = cls(
+                id=int(d.get("id", 0)),
+                name=str(d.get("name", f"q{d.get('id', 0)}")),
+                tool_rotation=rot,
+                branch=int(d["branch"]),
+                start_position=np.asarray(d["start"]["position"], float),
+                goal_position=np.asarray(d["goal"]["position"], float),
+                start_joints=np.asarray(d["start"].get("joints", [math.nan] * 6), float),
+                goal_joints=np.asarray(d["goal"].get("joints", [math.nan] * 6), float),
+                straight_line_free=bool(d.get("straight_line_free", False)),
+            )
+        except (KeyError, TypeError, ValueError) as err:
+            raise QueryError(f"{where}: malformed query ({type(err).__name__}: {err})") from err
+        if rot.shape != (3, 3) or not np.allclose(rot @ rot.T, np.eye(3), atol=1e-6):
+            raise QueryError(f"{where}: tool_rotation must be a 3×3 rotation matrix")
+        if q.start_position.shape != (3,) or q.goal_position.shape != (3,):
+            raise QueryError(f"{where}: start/goal position must have 3 coordinates")
+        if not (np.isfinite(q.start_position).all() and np.isfinite(q.goal_position).all()):
+            raise QueryError(f"{where}: start/goal position must be finite")
+        if not 0 <= q.branch < 8:
+            raise QueryError(f"{where}: branch must be in 0..7, got {q.branch}")
+        return q
+
+
+def queries_hash(queries: list[dict[str, Any]]) -> str:
+    """SHA-256 of the canonical JSON of a query list (keys sorted, floats repr-exact)."""
+    blob = json.dumps(queries, sort_keys=True, separators=(",", ":")).encode()
+    return hashlib.sha256(blob).hexdigest()
+
+
+def _index_path() -> Path:
+    return asset_path("queries", "index.json")
+
+
+def query_file(region: int) -> Path:
+    """Path of the packaged query set of ``region``."""
+    return asset_path("queries", f"region{region}.json")
+
+
+def parse_query_set(doc: dict[str, Any], where: str) -> list[Query]:
+    """Parse a query-set document (the file format above)."""
+    if not isinstance(doc, dict) or "queries" not in doc:
+        raise QueryError(f"{where}: not a query set (expected a JSON object with a 'queries' list)")
+    return [Query.from_dict(d, f"{where}[{i}]") for i, d in enumerate(doc["queries"])]
+
+
+def load_queries(region: int, verify: bool = True) -> list[Query]:
+    """Load the frozen query set of ``region``, checking its content hash.
+
+    Raises:
+        AssetError: The file is missing, unreadable or its hash does not match the index.
+    """
+    path = query_file(region)
+    try:
+        doc = json.loads(path.read_text())
+        index = json.loads(_index_path().read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise AssetError(f"query set of region {region} unreadable at {path}: {err}") from err
+    if verify:
+        expected = index.get(path.name)
+        actual = queries_hash(doc.get("queries", []))
+        if expected != actual:
+            raise AssetError(
+                f"query set {path} is corrupt: sha256 {actual[:12]}… does not match the index {str(expected)[:12]}…"
+            )
+    return parse_query_set(doc, str(path))
+
+
+def load_query_file(path: str | Path) -> list[Query]:
+    """Load user-supplied queries (the same format; no hash check)."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise QueryError(f"query file {path} unreadable: {err}") from err
+    return parse_query_set(doc, str(path))
+
+
+def save_queries(region: int, queries: list[Query], directory: Path | None = None) -> Path:
+    """Write a query set and update the hash index (used by the generator; not at run time)."""
+    directory = Path(directory) if directory is not None else asset_path("queries")
+    directory.mkdir(parents=True, exist_ok=True)
+    items = [q.to_dict() for q in queries]
+    path = directory / f"region{region}.json"
+    path.write_text(json.dumps({"format": FORMAT, "region": region, "queries": items}, indent=1) + "\n")
+    index_path = directory / "index.json"
+    index = json.loads(index_path.read_text()) if index_path.exists() else {}
+    index[path.name] = queries_hash(json.loads(path.read_text())["queries"])
+    index_path.write_text(json.dumps(index, indent=1, sort_keys=True) + "\n")
+    return path
+
+
+def get_query(region: int, index: int) -> Query:
+    """Query ``index`` of ``region``'s frozen set, with a clear error when out of range."""
+    qs = load_queries(region)
+    if not 0 <= index < len(qs):
+        raise QueryError(f"query {index} out of range: region {region} has queries 0..{len(qs) - 1}")
+    return qs[index]
