@@ -206,22 +206,25 @@ class Tree:
         self.sum_manip[idx] += d_manip
 
     def compact(self, keep: np.ndarray) -> np.ndarray:
-        """Drop nodes where ``keep`` is False; ``keep`` must be closed under ancestors (kept nodes'
-        parents are kept) and keep the root.
+        """Drop nodes where ``keep`` is False, and every descendant of a dropped node; the root stays.
 
         Returns:
             ``old_to_new`` index map (-1 for dropped nodes).
         """
         keep = np.asarray(keep, dtype=bool)[: self.n].copy()
         keep[0] = True
+        par_all = np.maximum(self.parent[: self.n], 0)
+        while True:  # close under ancestors: a node whose parent goes, goes (converges in depth steps)
+            closed = keep & keep[par_all]
+            if np.array_equal(closed, keep):
+                break
+            keep = closed
         old = np.flatnonzero(keep)
         old_to_new = np.full(self.n, -1, dtype=_INT)
         old_to_new[old] = np.arange(len(old))
         m = len(old)
         par = self.parent[old]
         new_par = np.where(par >= 0, old_to_new[np.maximum(par, 0)], -1)
-        if np.any((par >= 0) & (new_par < 0)):
-            raise ValueError("compact: keep mask is not closed under ancestors")
         for name in ("x", "cost", "depth", "goal_dist", "sum_goal", "q", "manip", "sum_manip"):
             a = getattr(self, name)
             a[:m] = a[old]

@@ -158,14 +158,17 @@ def compute_c_max(n_starts: int = 64, seed: int = 0) -> float:
     bounds = list(zip(JOINT_LOWER, JOINT_UPPER, strict=True))
     best = 0.0
     for x0 in starts:
-        res = minimize(_neg_manip, x0, method="L-BFGS-B", bounds=bounds, options={"ftol": 1e-15, "gtol": 1e-12})
+        res = minimize(
+            _neg_manip, x0, method="L-BFGS-B", bounds=bounds, options={"ftol": 1e-15, "gtol": 1e-12}
+        )
         best = max(best, -float(res.fun))
     return best
 
 
 #: Maximum Yoshikawa manipulability over the joint limits, from :func:`compute_c_max` (m^3, since the
 #: determinant mixes three linear and three angular rows). ``C_MAX ** 2`` normalises the paper's C(q).
-C_MAX = 0.0548786087851
+#: Attained at theta2 = -58.6 deg, theta3 = -70.7 deg, theta5 = +-90 deg (theta1, theta4, theta6 free).
+C_MAX = 0.01933225556420586
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -214,7 +217,6 @@ def ik(pose: FloatArray) -> tuple[FloatArray, BoolArray]:
         shoulder singularity (wrist centre on axis 1) ``theta1 = 0``.
     """
     pose = np.asarray(pose, dtype=np.float64)
-    batch = pose.shape[:-2]
     r06 = pose[..., :3, :3]
     pw = pose[..., :3, 3] - (WRIST_TO_FLANGE + TOOL_LENGTH) * r06[..., :, 2]
     bits = np.arange(N_BRANCHES)
@@ -258,7 +260,6 @@ def ik(pose: FloatArray) -> tuple[FloatArray, BoolArray]:
     q = np.stack([q1, q2, q3, q4, q5, q6], axis=-1)
     q = _into_limits(q)
     valid = ~np.any(np.isnan(q), axis=-1) & within_limits(q)
-    assert q.shape == batch + (N_BRANCHES, 6)
     return q, valid
 
 
@@ -327,7 +328,9 @@ def rotation_log(r: FloatArray) -> FloatArray:
     r = np.asarray(r, dtype=np.float64)
     tr = np.trace(r, axis1=-2, axis2=-1)
     cos = np.clip((tr - 1.0) / 2.0, -1.0, 1.0)
-    vee = np.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]], -1)
+    vee = np.stack(
+        [r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]], -1
+    )
     sin = 0.5 * np.linalg.norm(vee, axis=-1)
     ang = np.arctan2(sin, cos)
     small = ang < 1e-6

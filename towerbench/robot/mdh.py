@@ -71,6 +71,9 @@ ACCEL_LIMITS = np.array([6.0, 6.0, 8.0, 10.0, 10.0, 12.0])
 #: Joint effort limits (N m), written to the URDF for PyBullet position control.
 EFFORT_LIMITS = np.array([150.0, 150.0, 80.0, 30.0, 30.0, 20.0])
 
-#: Home configuration (rad): shoulder leaning forward, elbow bent, forearm and tool pointing along +x0
-#: with the TCP about 0.39 m in front of and 0.43 m above base_link; non-singular (theta3, theta5 != 0).
-HOME_Q = np.array([0.0, 30.0, 60.0, 0.0, 90.0, 0.0]) * _DEG
+#: Home configuration (rad): upper arm leaning back 10 deg above horizontal over the body, forearm vertical,
+#: wrist bent 90 deg so the tool points along +x0 (towards the leg) with the TCP on the z0 axis, 0.495 m
+#: above base_link (0.17 m from the leg heel). Non-singular: its Yoshikawa manipulability is ~24 % of
+#: ``C_MAX`` (near the best over all poses with the tool along +x and the arm kept clear of the leg).
+#: IK branch 7 (wrist centre behind axis 1, theta3 < 0, theta5 < 0).
+HOME_Q = np.array([0.0, 80.0, -80.0, 0.0, -90.0, 0.0]) * _DEG

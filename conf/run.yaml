@@ -1,0 +1,30 @@
+# towerbench run: the benchmark (Hydra app). Schema: towerbench.bench.config.RunConfig.
+#   towerbench run planner=bbirrt region=2 [space=joint] [runs=50] [queries=[0,3]] [time_limit=5]
+#   towerbench run -m planner=bbirrt,rrt_star_connect region=1,2 hydra/launcher=joblib
+defaults:
+  - run_schema
+  - planner: bbirrt
+  - region: 2
+  - _self_
+
+space: task            # task (3-D tool-tip position, fixed orientation) | joint (6-D)
+time_limit: 5.0        # s per trial
+stop_at_first: false   # stop at the first exact solution
+max_iterations: null   # iteration cap per trial (null: none)
+runs: 1                # repeats per query (the paper's tables: 50), each with its own derived seed
+seed: 0                # trial seeds derive from (seed, region, query, run)
+queries: null          # indices into the region's query set, e.g. [0,3]; null: all
+margin: 0.005          # collision margin (m)
+query_file: null       # optional path to a user query file (towerbench-queries/1 format)
+record: true           # MCAP recording when towerbench.bench.recording is installed
+resume: true           # skip trials already in this output dir's results.jsonl
+progress: true         # progress bar on stderr
+
+hydra:
+  run:
+    dir: outputs/${planner.name}/region${region.id}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${planner.name}_region${region.id}
+  job:
+    chdir: false

@@ -1,0 +1,45 @@
+"""BBI-RRT* Connect and its two ablations from the seed paper's comparison (Tables 2–4).
+
+All three are :class:`~towerbench.planners.rrt_star_connect.RRTStarConnectCore` with different switches;
+the algorithm, the parameters and where we had to read the paper are documented there.
+
+* ``bbirrt`` — BBI-RRT* Connect: BAS + multi-constraint objective + informed sampling.
+* ``bas_rrt_star_connect`` — BAS-RRT* Connect: BAS only.
+* ``rrt_star_connect`` — RRT* Connect: none of the three.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+from towerbench.planners.rrt_star_connect import RRTStarConnectCore
+
+
+class BBIRRTStarConnect(RRTStarConnectCore):
+    """Bidirectional Beetle-Informed RRT* Connect (the seed's method)."""
+
+    name: ClassVar[str] = "bbirrt"
+    defaults: ClassVar[dict[str, Any]] = {**RRTStarConnectCore.defaults}
+
+
+class BASRRTStarConnect(RRTStarConnectCore):
+    """BAS-RRT* Connect: BBI-RRT* Connect without the multi-constraint objective and informed phase."""
+
+    name: ClassVar[str] = "bas_rrt_star_connect"
+    defaults: ClassVar[dict[str, Any]] = {
+        **RRTStarConnectCore.defaults,
+        "multi_constraint": False,
+        "informed": False,
+    }
+
+
+class RRTStarConnect(RRTStarConnectCore):
+    """Plain bidirectional RRT* Connect (uniform sampling, nearest-neighbour selection)."""
+
+    name: ClassVar[str] = "rrt_star_connect"
+    defaults: ClassVar[dict[str, Any]] = {
+        **RRTStarConnectCore.defaults,
+        "bas": False,
+        "multi_constraint": False,
+        "informed": False,
+    }

@@ -1,0 +1,128 @@
+"""Beetle antennae search (BAS) agent, Eq. 3–9 of the seed paper (§3.2).
+
+One update of a beetle at ``X_best`` aiming at ``X_target``:
+
+1. ``DIR = r / ‖r‖`` with ``r`` uniform in [−1, 1]^n (Eq. 3, "rands(n, 1)" with the norm restored).
+2. Antennae ``X_left = X_best + d·DIR``, ``X_right = X_best − d·DIR`` (Eq. 4–5).
+3. ``F(X) = ‖X − X_target‖₂`` (Eq. 6–8).
+4. ``X_new = X_best − δ·DIR·sign(F(X_left) − F(X_right))`` (Eq. 9): a step toward the antenna nearer
+   the target.
+5. ``X_new`` invalid (collision, or outside the bounds) → redraw DIR (up to ``max_redraws`` times);
+   ``F(X_new) < F(X_best)`` → ``X_best = X_new``; otherwise the attenuation counter ``t`` grows.
+
+Step and antenna spacing decay as ``δ = L_step·e^(−ηt)`` and ``d = d0·e^(−ηt)``. The seed uses one
+symbol, ``d0 = L_step·e^(−ηt)``, for both; we keep a separate initial antenna spacing ``d0``
+(default ``d0 = L_step``, which is the seed's reading exactly). ``t`` counts non-improving updates
+("otherwise the step size is gradually reduced"), so a beetle keeps its full stride while it is
+making progress and refines only when it stalls.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from towerbench.types import FloatArray, State
+
+
+class Beetle:
+    """A BAS agent.
+
+    Args:
+        x0: Initial position (``X_best``).
+        target: ``X_target``.
+        L_step: Initial step length.
+        eta: Attenuation coefficient η.
+        d0: Initial antenna spacing (``None``: ``L_step``).
+        lower: Lower bounds (positions are kept inside); ``None`` for none.
+        upper: Upper bounds.
+        max_redraws: Direction redraws after an invalid ``X_new`` before the update counts as a stall.
+    """
+
+    def __init__(
+        self,
+        x0: State,
+        target: State,
+        L_step: float,
+        eta: float,
+        d0: float | None = None,
+        lower: FloatArray | None = None,
+        upper: FloatArray | None = None,
+        max_redraws: int = 10,
+    ) -> None:
+        self.x_best = np.asarray(x0, dtype=float).copy()
+        self.target = np.asarray(target, dtype=float).copy()
+        self.L_step = float(L_step)
+        self.eta = float(eta)
+        self.d0 = self.L_step if d0 is None else float(d0)
+        self.lower = None if lower is None else np.asarray(lower, dtype=float)
+        self.upper = None if upper is None else np.asarray(upper, dtype=float)
+        self.max_redraws = int(max_redraws)
+        self.t = 0
+        self.updates = 0
+        self.f_best = self.F(self.x_best)
+
+    def F(self, x: State) -> float:
+        """Distance of ``x`` to the target (Eq. 6)."""
+        return float(np.sqrt(np.sum((np.asarray(x) - self.target) ** 2)))
+
+    @property
+    def step(self) -> float:
+        """Current step δ = L_step·e^(−ηt)."""
+        return self.L_step * math.exp(-self.eta * self.t)
+
+    @property
+    def spacing(self) -> float:
+        """Current antenna spacing d = d0·e^(−ηt)."""
+        return self.d0 * math.exp(-self.eta * self.t)
+
+    def _in_bounds(self, x: State) -> bool:
+        if self.lower is None:
+            return True
+        return bool(np.all(x >= self.lower) and np.all(x <= self.upper))
+
+    def update(
+        self,
+        rng: np.random.Generator,
+        is_valid: Callable[[State], bool] | None = None,
+        probes: list[FloatArray] | None = None,
+    ) -> bool:
+        """One BAS update (Eq. 3–9).
+
+        Args:
+            rng: Random generator.
+            is_valid: State validity test (the collision "trigger"); ``None`` treats all as free.
+            probes: If given, the antenna points and ``X_new`` are appended (for visualization).
+
+        Returns:
+            Whether ``X_best`` improved.
+        """
+        self.updates += 1
+        n = self.x_best.shape[0]
+        step, spacing = self.step, self.spacing
+        for _ in range(self.max_redraws + 1):
+            r = rng.uniform(-1.0, 1.0, n)
+            norm = float(np.linalg.norm(r))
+            if norm == 0.0:
+                continue
+            direction = r / norm
+            x_left = self.x_best + spacing * direction
+            x_right = self.x_best - spacing * direction
+            s = np.sign(self.F(x_left) - self.F(x_right))
+            x_new = self.x_best - step * direction * s
+            if probes is not None:
+                probes.extend((x_left, x_right, x_new))
+            if s == 0.0 or not self._in_bounds(x_new):
+                continue
+            if is_valid is not None and not is_valid(x_new):
+                continue  # collision trigger: recompute the direction (Eq. 3)
+            f_new = self.F(x_new)
+            if f_new < self.f_best:
+                self.x_best = x_new
+                self.f_best = f_new
+                return True
+            break
+        self.t += 1  # no improvement: attenuate
+        return False

@@ -1,0 +1,382 @@
+"""Bidirectional RRT* Connect core with the BBI-RRT* Connect switches (seed paper §3.2–3.5, Alg. 1).
+
+One core, three switches, three registered planners (see :mod:`towerbench.planners.bbirrt`):
+
+* ``bas``: bidirectional beetle antennae search (:mod:`~towerbench.planners.common.bas`) supplies the
+  sampling candidates in the early phase;
+* ``multi_constraint``: node selection by the §3.3 objective (:mod:`~towerbench.planners.common.objective`)
+  instead of the plain nearest neighbour;
+* ``informed``: after the first connection, samples come from the informed ellipsoid of the current
+  best path (:mod:`~towerbench.planners.common.informed`) and trees are pruned.
+
+One iteration (Algorithm 1, lines 6–15), with trees A and B swapping roles every iteration:
+
+1. Candidate ``x_rand``: in the BAS phase (no solution yet and fewer than ``bas_phase_iterations``
+   iterations) tree A's beetle takes one BAS step and its best position is the candidate; otherwise a
+   uniform sample of the bounds (the other root with probability ``goal_bias``), or after the first
+   solution (``informed``) a uniform sample of the informed ellipsoid.
+2. Node selection: the node of A minimizing O(x) among its ``objective_k`` nearest to ``x_rand``
+   (``multi_constraint``), or A's nearest node.
+3. RRT* extend: steer by ``step_size``; motion check; choose-parent among the nodes within
+   ``r = min(rewire_radius, gamma·(log n / n)^(1/d))``; rewire the near nodes through the new node.
+   If the extension toward a BAS candidate collides, the node is discarded and a uniform sample is
+   tried instead in the same iteration (Algorithm 1, line 9, "discard node and resample").
+4. Connect: tree B extends greedily toward A's new node (each step an RRT* extend); reaching it
+   records a connection. The best cost is the minimum over all recorded connections, re-evaluated
+   every iteration so rewiring improvements show up.
+
+Choices where the seed is silent or ambiguous (documented here, tested in tests/):
+
+* Beetle targets: the start beetle aims at the goal, the goal beetle at the start (the fixed roots,
+  the seed's "X_target"; the alternative "other tree's newest node" chases a moving target).
+* BAS step vs. antenna spacing: see :mod:`~towerbench.planners.common.bas` (``d0`` defaults to ``L_step``).
+* The objective chooses only the node to expand from; choose-parent, rewiring, Connect and the
+  reported cost use path length (the seed's "update parent nodes" is standard RRT*). The objective is
+  evaluated over the ``objective_k`` nearest nodes rather than all nodes (``objective_k: 0`` = all,
+  the seed's literal "traverses all nodes"): over all nodes the position term always picks the node
+  nearest the goal, which removes RRT's Voronoi bias and stalls at obstacles.
+* Normalization of P̄, the joint vectors of would-be nodes: see :mod:`~towerbench.planners.common.objective`.
+* Connect uses the plain nearest node (it aims at one given state).
+* Pruning after an improvement of more than ``prune_threshold`` (relative): nodes with
+  ``g(x) + ‖x − other root‖ > c_best`` and their subtrees are removed.
+* Auto parameters (``null`` in the configs): ``step_size`` = 5 % of the bounds' diagonal,
+  ``L_step`` = ``step_size``, ``rewire_radius`` = 2·``step_size``, ``gamma`` = the RRT* constant
+  2(1 + 1/d)^(1/d)(μ(bounds)/ζ_d)^(1/d).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, ClassVar
+
+import numpy as np
+from towerbench.planners.common import objective
+from towerbench.planners.common.bas import Beetle
+from towerbench.planners.common.informed import InformedSampler, prunable, unit_ball_volume
+from towerbench.planners.common.paths import join_trees, path_length
+from towerbench.planners.common.tree import Tree
+
+from towerbench.planner import Budget, Planner, PlanResult, Status
+from towerbench.problem_api import ProblemAPI
+from towerbench.types import FloatArray, ProgressCallback, State
+
+_EPS = 1e-12
+
+
+def auto_step(problem: ProblemAPI, step_size: float | None) -> float:
+    """``step_size`` or 5 % of the bounds' diagonal."""
+    if step_size is not None:
+        return float(step_size)
+    return 0.05 * float(np.linalg.norm(np.asarray(problem.upper) - np.asarray(problem.lower)))
+
+
+def auto_gamma(problem: ProblemAPI, gamma: float | None) -> float:
+    """``gamma`` or the RRT* constant 2(1 + 1/d)^(1/d) (μ(bounds)/ζ_d)^(1/d)."""
+    if gamma is not None:
+        return float(gamma)
+    d = int(problem.dim)
+    vol = float(np.prod(np.asarray(problem.upper) - np.asarray(problem.lower)))
+    return 2.0 * (1.0 + 1.0 / d) ** (1.0 / d) * (vol / unit_ball_volume(d)) ** (1.0 / d)
+
+
+class RRTStarOps:
+    """RRT* extend / choose-parent / rewire on a :class:`Tree`, shared by the RRT* planners.
+
+    Args:
+        problem: The planning problem.
+        step: Steering step.
+        radius_cap: Upper bound of the rewiring radius.
+        gamma: RRT* radius constant.
+        kinematics: Cache ``q`` and ``C(q)`` per node (needed by the multi-constraint objective);
+            a state without IK is then rejected.
+    """
+
+    def __init__(
+        self, problem: ProblemAPI, step: float, radius_cap: float, gamma: float, kinematics: bool
+    ) -> None:
+        self.problem = problem
+        self.step = float(step)
+        self.radius_cap = float(radius_cap)
+        self.gamma = float(gamma)
+        self.kinematics = kinematics
+        self.inv_dim = 1.0 / int(problem.dim)
+        self.rewires = 0
+
+    def radius(self, n: int) -> float:
+        """Rewiring radius for a tree of ``n`` nodes."""
+        if n < 2:
+            return self.radius_cap
+        return min(self.radius_cap, self.gamma * (math.log(n) / n) ** self.inv_dim)
+
+    def kin(self, x: State) -> tuple[FloatArray | None, float] | None:
+        """``(q, C(q))`` of ``x`` (``(None, 0)`` when not tracked), or None when IK fails."""
+        if not self.kinematics:
+            return None, 0.0
+        q = self.problem.to_joints(x)
+        if q is None:
+            return None
+        return np.asarray(q, dtype=float), float(self.problem.manipulability(q))
+
+    def extend(self, tree: Tree, i_from: int, x_target: State) -> tuple[int, bool]:
+        """Steer from node ``i_from`` toward ``x_target`` and insert the new node RRT*-style.
+
+        Returns:
+            ``(index, reached)``: the new node (-1 if none was added) and whether it is ``x_target``.
+            ``(-1, True)`` means node ``i_from`` already is ``x_target``.
+        """
+        x_from = tree.x[i_from]
+        diff = np.asarray(x_target, dtype=float) - x_from
+        d = float(np.sqrt(diff @ diff))
+        if d < _EPS:
+            return -1, True
+        reached = d <= self.step
+        x_new = np.array(x_target, dtype=float) if reached else x_from + diff * (self.step / d)
+        if not self.problem.is_motion_valid(x_from, x_new):
+            return -1, False
+        kin = self.kin(x_new)
+        if kin is None:
+            return -1, False
+        q, c = kin
+        # choose parent: cheapest near node with a valid motion, checked lazily in cost order
+        sq = tree.sq_dists(x_new)
+        r = self.radius(tree.n + 1)
+        near = np.flatnonzero(sq <= r * r)
+        dists = np.sqrt(sq[near])
+        costs = tree.cost[near] + dists
+        best_parent = int(i_from)
+        best_cost = float(tree.cost[i_from]) + min(d, self.step)
+        for k in np.argsort(costs, kind="stable"):
+            if costs[k] >= best_cost - _EPS:
+                break
+            j = int(near[k])
+            if j != i_from and self.problem.is_motion_valid(tree.x[j], x_new):
+                best_parent, best_cost = j, float(costs[k])
+                break
+        new = tree.add(x_new, best_parent, best_cost, q, c)
+        # rewire: near nodes that get cheaper through the new node
+        better = (best_cost + dists < tree.cost[near] - _EPS) & (near != best_parent)
+        if np.any(better):
+            cand = near[better]
+            cand_d = dists[better]
+            ok = self.problem.is_motion_valid_batch(np.repeat(x_new[None], len(cand), axis=0), tree.x[cand])
+            for j, dj, valid in zip(cand, cand_d, ok, strict=True):
+                new_cost = best_cost + float(dj)
+                if valid and new_cost < tree.cost[j] - _EPS:  # an earlier rewire may have lowered it
+                    tree.rewire(int(j), new, new_cost)
+                    self.rewires += 1
+        return new, bool(reached)
+
+    def connect(self, tree: Tree, x_target: State) -> int:
+        """Greedy RRT-Connect extension of ``tree`` toward ``x_target``.
+
+        Returns:
+            The index of the node at ``x_target`` when reached, else -1.
+        """
+        i = tree.nearest(x_target)
+        while True:
+            new, reached = self.extend(tree, i, x_target)
+            if new < 0:
+                return i if reached else -1
+            if reached:
+                return new
+            i = new
+
+
+class RRTStarConnectCore(Planner):
+    """Bidirectional RRT* Connect with the BAS / multi-constraint / informed switches.
+
+    Not registered itself; :mod:`towerbench.planners.bbirrt` registers the three configurations.
+    """
+
+    defaults: ClassVar[dict[str, Any]] = {
+        "iter_max": None,
+        "step_size": None,
+        "L_step": None,
+        "eta": 0.05,
+        "d0": None,
+        "alpha": 0.5,
+        "goal_bias": 0.05,
+        "bas_phase_iterations": 100,
+        "bas_max_redraws": 10,
+        "rewire_radius": None,
+        "gamma": None,
+        "objective_k": 10,
+        "prune_threshold": 0.05,
+        "max_probes": 4000,
+        "bas": True,
+        "multi_constraint": True,
+        "informed": True,
+    }
+    spaces: ClassVar[tuple[str, ...]] = ("task", "joint")
+    name: ClassVar[str] = "rrt_star_connect_core"
+
+    def _solve(
+        self,
+        problem: ProblemAPI,
+        budget: Budget,
+        rng: np.random.Generator,
+        progress: ProgressCallback | None,
+    ) -> PlanResult:
+        p = self.params
+        t0 = time.perf_counter()
+        checks0 = (problem.n_config_checks, problem.n_motion_checks)
+        start = np.asarray(problem.start, dtype=float)
+        goal = np.asarray(problem.goal, dtype=float)
+        lower = np.asarray(problem.lower, dtype=float)
+        upper = np.asarray(problem.upper, dtype=float)
+        step = auto_step(problem, p["step_size"])
+        l_step = step if p["L_step"] is None else float(p["L_step"])
+        radius_cap = 2.0 * step if p["rewire_radius"] is None else float(p["rewire_radius"])
+        use_bas, use_obj, use_inf = bool(p["bas"]), bool(p["multi_constraint"]), bool(p["informed"])
+        ops = RRTStarOps(problem, step, radius_cap, auto_gamma(problem, p["gamma"]), kinematics=use_obj)
+
+        roots = []
+        for x in (start, goal):
+            kin = ops.kin(x)
+            roots.append((None, 0.0) if kin is None else kin)
+        q_dim = 6 if roots[0][0] is None else len(roots[0][0])
+        trees = [
+            Tree(start, target=goal, q_dim=q_dim, root_q=roots[0][0], root_manip=roots[0][1]),
+            Tree(goal, target=start, q_dim=q_dim, root_q=roots[1][0], root_manip=roots[1][1]),
+        ]
+        beetles = []
+        if use_bas:
+            for x0, tgt in ((start, goal), (goal, start)):
+                beetles.append(
+                    Beetle(x0, tgt, l_step, p["eta"], p["d0"], lower, upper, p["bas_max_redraws"])
+                )
+        sampler = InformedSampler(start, goal, lower, upper)
+        c_max = float(problem.manipulability_max) if use_obj else 1.0
+        k_obj = int(p["objective_k"])
+        goal_bias = float(p["goal_bias"])
+        bas_iters = int(p["bas_phase_iterations"])
+        max_probes = int(p["max_probes"])
+        probes: list[FloatArray] = []
+
+        caps = [c for c in (p["iter_max"], budget.max_iterations) if c is not None]
+        max_iter = int(min(caps)) if caps else None
+        pairs_s: list[int] = []  # connection node indices in the start tree
+        pairs_g: list[int] = []  # … and in the goal tree
+        best_cost = math.inf
+        best_pair = (-1, -1)
+        last_prune_cost = math.inf
+        first_time: float | None = None
+        progress_log: list[tuple[float, float]] = []
+        ellipsoid: dict[str, Any] | None = None
+        it = 0
+        a = 0  # index of tree A (the one extended by sampling)
+
+        def uniform(other_root: State) -> State:
+            if goal_bias > 0.0 and rng.random() < goal_bias:
+                return np.array(other_root, dtype=float)
+            return rng.uniform(lower, upper)
+
+        def expand(tree: Tree, x_rand: State) -> int:
+            sq = tree.sq_dists(x_rand)
+            if use_obj:
+                kin = ops.kin(x_rand)
+                q_r, c_r = (None, None) if kin is None else kin
+                i_near = objective.select(tree, x_rand, step, l_step, p["alpha"], c_max, q_r, c_r, k_obj, sq)
+            else:
+                i_near = int(np.argmin(sq))
+            new, _ = ops.extend(tree, i_near, x_rand)
+            return new
+
+        while True:
+            if max_iter is not None and it >= max_iter:
+                break
+            if time.perf_counter() - t0 >= budget.time_limit:
+                break
+            it += 1
+            tree_a, tree_b = trees[a], trees[1 - a]
+            other_root = tree_b.x[0]
+            solved = math.isfinite(best_cost)
+            if use_inf and solved:
+                x_rand = sampler.sample(best_cost, rng)
+                ellipsoid = sampler.describe(best_cost)
+                new = expand(tree_a, x_rand)
+            elif use_bas and not solved and it <= bas_iters:
+                beetle = beetles[a]
+                rec = probes if len(probes) < max_probes else None
+                beetle.update(rng, problem.is_valid, rec)
+                new = expand(tree_a, beetle.x_best.copy())
+                if new < 0:  # collision (or nothing to add): discard and resample
+                    new = expand(tree_a, uniform(other_root))
+            else:
+                new = expand(tree_a, uniform(other_root))
+            if new >= 0:
+                j = ops.connect(tree_b, tree_a.x[new])
+                if j >= 0:
+                    s_idx, g_idx = (new, j) if a == 0 else (j, new)
+                    pairs_s.append(s_idx)
+                    pairs_g.append(g_idx)
+            a = 1 - a
+            if pairs_s:
+                ps, pg = np.asarray(pairs_s), np.asarray(pairs_g)
+                gap = np.linalg.norm(trees[0].x[ps] - trees[1].x[pg], axis=1)
+                total = trees[0].cost[ps] + trees[1].cost[pg] + gap
+                k = int(np.argmin(total))
+                if total[k] < best_cost - _EPS:
+                    best_cost = float(total[k])
+                    best_pair = (int(ps[k]), int(pg[k]))
+                    elapsed = time.perf_counter() - t0
+                    if first_time is None:
+                        first_time = elapsed
+                    progress_log.append((elapsed, best_cost))
+                    if progress is not None:
+                        progress(elapsed, best_cost)
+                    if budget.stop_at_first:
+                        break
+                    if use_inf and best_cost < last_prune_cost * (1.0 - float(p["prune_threshold"])):
+                        last_prune_cost = best_cost
+                        pairs_s, pairs_g, best_pair = _prune(trees, start, goal, best_cost, ps, pg, k)
+
+        extra: dict[str, Any] = {
+            "trees": [(t.nodes.copy(), t.parents.copy()) for t in trees],
+            "bas_probes": [np.asarray(x) for x in probes[:max_probes]],
+            "ellipsoid": ellipsoid,
+            "collision_checks": problem.n_config_checks - checks0[0],
+            "motion_checks": problem.n_motion_checks - checks0[1],
+            "rewires": ops.rewires,
+            "step_size": step,
+            "connections": len(pairs_s),
+        }
+        if use_bas:
+            extra["beetles"] = [b.x_best.copy() for b in beetles]
+        result = PlanResult(
+            success=False,
+            status=Status.TIMEOUT,
+            iterations=it,
+            tree_sizes=[len(t) for t in trees],
+            first_solution_time_s=first_time,
+            progress=progress_log,
+            extra=extra,
+        )
+        if math.isfinite(best_cost):
+            path = join_trees(trees[0], best_pair[0], trees[1], best_pair[1])
+            result.status = Status.EXACT
+            result.success = True
+            result.path = path
+            result.cost = path_length(path)
+        return result
+
+
+def _prune(
+    trees: list[Tree],
+    start: State,
+    goal: State,
+    c_best: float,
+    ps: np.ndarray,
+    pg: np.ndarray,
+    k_best: int,
+) -> tuple[list[int], list[int], tuple[int, int]]:
+    """Prune both trees to the nodes that can still improve ``c_best``; remap the connections."""
+    maps = []
+    for tree, other in ((trees[0], goal), (trees[1], start)):
+        keep = ~prunable(tree.nodes, tree.costs, other, c_best)
+        maps.append(tree.compact(keep))
+    ns, ng = maps[0][ps], maps[1][pg]
+    best = (int(ns[k_best]), int(ng[k_best]))
+    alive = (ns >= 0) & (ng >= 0)
+    return ns[alive].tolist(), ng[alive].tolist(), best

@@ -1,0 +1,302 @@
+"""Leaderboard tests against synthetic, schema-valid trial records (no world, no planners needed)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import numpy as np
+import pytest
+from scipy import stats as sps
+
+from towerbench.bench import leaderboard as lb
+from towerbench.bench import paper, stats
+from towerbench.bench.plots import step_best_cost
+from towerbench.bench.schema import TRIAL_SCHEMA
+from towerbench.cli import main as cli_main
+
+PLANNERS = ("ompl_rrt_connect", "bbirrt", "zz_custom", "rrt_star_connect", "ompl_prm_star")
+REGIONS = (1, 2)
+QUERIES = 3
+RUNS = 4
+N_BOOT = 300  # fewer resamples keep the tests fast; the CLI default is 2000
+
+
+def synthetic_record(rng: np.random.Generator, planner: str, region: int, query: int, run: int) -> dict[str, Any]:
+    """One schema-valid trial record with random but seeded numbers."""
+    speed = {"bbirrt": 0.3, "rrt_star_connect": 0.6}.get(planner, 0.5)
+    success = bool(rng.random() < (0.95 if planner == "bbirrt" else 0.75))
+    t = float(rng.lognormal(np.log(speed * region), 0.3))
+    n = int(rng.integers(3, 9))
+    joint_path = rng.uniform(-1.5, 1.5, (n, 6)).tolist() if success else None
+    ee_path = np.cumsum(rng.uniform(0, 0.05, (n, 3)), axis=0).tolist() if success else None
+    first = t * float(rng.uniform(0.2, 0.9)) if success else None
+    cost = float(rng.normal(40 + 5 * region, 3)) if success else None
+    progress = []
+    if success:
+        c = cost * 1.5
+        for tk in np.sort(rng.uniform(first, t, 3)).tolist():
+            progress.append([tk, c])
+            c = max(cost, c * 0.8)
+        progress.insert(0, [first, cost * 1.6])
+    return {
+        "planner": planner,
+        "planner_params": {"step": 0.05, "range": 0.1 * region},
+        "region": region,
+        "query": query,
+        "query_name": f"r{region}q{query}",
+        "space": "task",
+        "seed": 1000 * query + run,
+        "run": run,
+        "success": success,
+        "status": "exact" if success else "timeout",
+        "time_s": t,
+        "first_solution_time_s": first,
+        "cost_cm": cost,
+        "joint_length_rad": float(rng.uniform(1, 3)) if success else None,
+        "smoothness": float(rng.uniform(0.1, 1)) if success else None,
+        "min_manipulability": float(rng.uniform(0.001, 0.01)) if success else None,
+        "mean_manipulability": float(rng.uniform(0.01, 0.02)) if success else None,
+        "min_clearance_m": float(rng.uniform(0.005, 0.05)) if success else None,
+        "collision_checks": int(rng.integers(100, 5000)),
+        "motion_checks": int(rng.integers(10, 500)),
+        "iterations": int(rng.integers(10, 1000)),
+        "tree_sizes": [int(rng.integers(5, 50)), int(rng.integers(5, 50))],
+        "joint_path": joint_path,
+        "ee_path": ee_path,
+        "progress": progress,
+        "versions": {"towerbench": "0.1.0", "ompl": "2.0.1", "python": "3.12.3"},
+        "host": {"hostname": "bench-host", "cpu": "Test CPU @ 3 GHz", "cores": 2},
+        "error": None,
+    }
+
+
+def write_fixture(root: Path, seed: int = 7) -> list[dict[str, Any]]:
+    """Two multirun-like directories of results.jsonl; returns the records that must survive dedup."""
+    rng = np.random.default_rng(seed)
+    recs = [
+        synthetic_record(rng, p, r, q, k)
+        for p in PLANNERS for r in REGIONS for q in range(QUERIES) for k in range(RUNS)
+    ]
+    a = root / "multirun" / "2026-01-01" / "0"
+    b = root / "multirun" / "2026-01-02" / "0"
+    a.mkdir(parents=True)
+    b.mkdir(parents=True)
+    half = len(recs) // 2
+    stale = dict(recs[0], time_s=999.0)  # duplicate key in the earlier directory: must be replaced
+    lines_a = [json.dumps(x) for x in [stale, *recs[1:half]]]
+    lines_a.append(json.dumps({"planner": "bbirrt"}))  # schema-invalid
+    (a / "results.jsonl").write_text("\n".join(lines_a) + "\n")
+    lines_b = [json.dumps(x) for x in [recs[0], *recs[half:]]]
+    (b / "results.jsonl").write_text("\n".join(lines_b) + '\n{"planner": "bbi')  # torn last line
+    return recs
+
+
+@pytest.fixture()
+def fixture_dir(tmp_path: Path) -> tuple[Path, list[dict[str, Any]]]:
+    return tmp_path / "results", write_fixture(tmp_path / "results")
+
+
+@pytest.fixture()
+def board(fixture_dir: tuple[Path, list[dict[str, Any]]], tmp_path: Path) -> tuple[Path, list[dict[str, Any]]]:
+    results, recs = fixture_dir
+    out = tmp_path / "board"
+    lb.write_leaderboard(results, out, n_boot=N_BOOT, command="towerbench leaderboard results=R out=O")
+    return out, recs
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    return list(csv.DictReader(io.StringIO(path.read_text())))
+
+
+def md_table(path: Path) -> tuple[list[str], list[list[str]]]:
+    rows = [ln for ln in path.read_text().splitlines() if ln.startswith("| ")]
+    split = [[c.strip() for c in ln.strip("|").split(" | ")] for ln in rows]
+    return split[0], split[1:]
+
+
+def test_fixture_records_are_schema_valid() -> None:
+    rng = np.random.default_rng(0)
+    v = jsonschema.Draft202012Validator(TRIAL_SCHEMA)
+    for p in PLANNERS:
+        for _ in range(10):
+            v.validate(synthetic_record(rng, p, 2, 0, 0))
+
+
+def test_load_dedups_skips_invalid_and_later_wins(fixture_dir: tuple[Path, list[dict[str, Any]]]) -> None:
+    results, recs = fixture_dir
+    loaded = lb.load_results(results)
+    assert len(loaded.records) == len(recs) == len(PLANNERS) * len(REGIONS) * QUERIES * RUNS
+    assert loaded.n_invalid == 2 and loaded.n_duplicates == 1
+    assert loaded.files == ["multirun/2026-01-01/0/results.jsonl", "multirun/2026-01-02/0/results.jsonl"]
+    first = next(r for r in loaded.records if lb.trial_key(r) == lb.trial_key(recs[0]))
+    assert first["time_s"] == recs[0]["time_s"] != 999.0
+    assert len({lb.trial_key(r) for r in loaded.records}) == len(loaded.records)
+
+
+def test_load_errors(tmp_path: Path) -> None:
+    with pytest.raises(lb.ConfigError, match="does not exist"):
+        lb.load_results(tmp_path / "nope")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(lb.ConfigError, match="no valid trial records"):
+        lb.load_results(tmp_path / "empty")
+
+
+def test_files_and_structure(board: tuple[Path, list[dict[str, Any]]]) -> None:
+    out, _ = board
+    names = {p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()}
+    expected = {"index.md", "leaderboard.csv"}
+    for r in REGIONS:
+        expected |= {f"region{r}.md", f"region{r}.csv"}
+        expected |= {f"plots/region{r}_{k}.png" for k in ("time", "cost", "anytime", "manipulability")}
+    assert names == expected
+    for r in REGIONS:
+        header, rows = md_table(out / f"region{r}.md")
+        assert header[:6] == ["Algorithm", "Time (s)", "SD (s)", "Cost (cm)", "SD", "SR (%)"]
+        assert [h for h, _ in lb.MD_COLUMNS] == header
+        assert all(len(row) == len(header) for row in rows)
+        col = {h: i for i, h in enumerate(header)}
+        planners = [row[col["Planner"]].strip("`") for row in rows]
+        assert planners == ["bbirrt", "rrt_star_connect", "ompl_rrt_connect", "ompl_prm_star", "zz_custom"]
+        for row in rows:
+            assert 0.0 <= float(row[col["SR (%)"]]) <= 100.0
+        by = {row[col["Planner"]].strip("`"): row for row in rows}
+        assert by["bbirrt"][col["Algorithm"]] == "BBI-RRT* Connect"
+        assert by["bbirrt"][col["p time vs BBI"]] == "—" == by["bbirrt"][col["p cost vs BBI"]]
+        assert by["ompl_prm_star"][col["Algorithm"]] == "PRM-DNNCC (stand-in)"
+        ref = paper.PAPER_TABLES[r]["PRM-DNNCC"]
+        assert by["ompl_prm_star"][col["Paper time (s) †"]] == f"{ref.time_s:.2f}"
+        assert by["ompl_prm_star"][col["Paper SR (%) †"]] == f"{ref.success_pct:.0f}"
+        assert by["ompl_rrt_connect"][col["Paper time (s) †"]] == "n/a"
+        text = (out / f"region{r}.md").read_text()
+        assert paper.PAPER_FOOTNOTE in text
+        assert f"- Trials: {len(PLANNERS) * QUERIES * RUNS} " in text
+        assert "hostname=bench-host" in text and "ompl=2.0.1" in text
+        assert "- Command: `towerbench leaderboard results=R out=O`" in text
+    index = (out / "index.md").read_text()
+    for r in REGIONS:
+        assert f"(region{r}.md)" in index and f"(plots/region{r}_anytime.png)" in index
+    assert "| BBI-RRT* Connect | 0.66 | 71.89 | 100 | n/a |" in index
+    for p in out.glob("plots/*.png"):
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 2000
+
+
+def test_numbers_recomputed_from_records(board: tuple[Path, list[dict[str, Any]]]) -> None:
+    out, recs = board
+    combined = read_csv(out / "leaderboard.csv")
+    assert len(combined) == len(PLANNERS) * len(REGIONS)
+    for r in REGIONS:
+        csv_rows = read_csv(out / f"region{r}.csv")
+        assert csv_rows == [c for c in combined if c["region"] == str(r)]
+        header, md_rows = md_table(out / f"region{r}.md")
+        col = {h: i for i, h in enumerate(header)}
+        ref = [x for x in recs if x["region"] == r and x["planner"] == "bbirrt"]
+        for row, md in zip(csv_rows, md_rows):
+            trials = [x for x in recs if x["region"] == r and x["planner"] == row["planner"]]
+            t = np.array([x["time_s"] for x in trials])
+            ok = [x for x in trials if x["success"]]
+            c = np.array([x["cost_cm"] for x in ok])
+            want = {
+                "trials": len(trials),
+                "successes": len(ok),
+                "time_mean_s": t.mean(),
+                "time_sd_s": t.std(ddof=1),
+                "cost_mean_cm": c.mean(),
+                "cost_sd_cm": c.std(ddof=1),
+                "success_pct": 100.0 * len(ok) / len(trials),
+                "time_median_s": np.median(t),
+                "first_solution_mean_s": np.mean([x["first_solution_time_s"] for x in ok]),
+                "min_manipulability_mean": np.mean([x["min_manipulability"] for x in ok]),
+                "collision_checks_mean": np.mean([x["collision_checks"] for x in trials]),
+            }
+            for k, v in want.items():
+                assert math.isclose(float(row[k]), float(v), rel_tol=1e-12), (row["planner"], k)
+            # bootstrap CI: recomputed the documented way (fresh default_rng(0), percentile)
+            idx = np.random.default_rng(0).integers(0, len(t), (N_BOOT, len(t)))
+            lo, hi = np.quantile(t[idx].mean(axis=1), [0.025, 0.975])
+            assert math.isclose(float(row["time_ci_low_s"]), lo) and math.isclose(float(row["time_ci_high_s"]), hi)
+            assert float(row["time_ci_low_s"]) <= t.mean() <= float(row["time_ci_high_s"])
+            if row["planner"] == "bbirrt":
+                assert row["p_time_vs_reference"] == "" == row["p_cost_vs_reference"]
+            else:
+                p_t = sps.mannwhitneyu(t, [x["time_s"] for x in ref], alternative="two-sided").pvalue
+                p_c = sps.mannwhitneyu(c, [x["cost_cm"] for x in ref if x["success"]]).pvalue
+                assert math.isclose(float(row["p_time_vs_reference"]), p_t)
+                assert math.isclose(float(row["p_cost_vs_reference"]), p_c)
+                assert md[col["p time vs BBI"]] == format(p_t, ".3g")
+            # the Markdown shows the same numbers, formatted
+            assert md[col["Time (s)"]] == f"{t.mean():.3f}"
+            assert md[col["SD (s)"]] == f"{t.std(ddof=1):.3f}"
+            assert md[col["Cost (cm)"]] == f"{c.mean():.2f}"
+            assert md[col["SR (%)"]] == f"{100.0 * len(ok) / len(trials):.1f}"
+            assert md[col["Time 95 % CI (s)"]] == f"[{lo:.3f}, {hi:.3f}]"
+
+
+def test_regeneration_is_byte_identical(fixture_dir: tuple[Path, list[dict[str, Any]]], tmp_path: Path) -> None:
+    results, _ = fixture_dir
+    texts = []
+    for _ in range(2):
+        out = tmp_path / "again"
+        lb.write_leaderboard(results, out, make_plots=False, n_boot=N_BOOT, command="cmd")
+        texts.append({p.name: p.read_bytes() for p in sorted(out.iterdir()) if p.suffix in (".md", ".csv")})
+    assert texts[0] == texts[1] and len(texts[0]) == 2 * len(REGIONS) + 2
+
+
+def test_cli(fixture_dir: tuple[Path, list[dict[str, Any]]], tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    results, _ = fixture_dir
+    out = tmp_path / "cli"
+    assert cli_main(["leaderboard", f"results={results}", f"out={out}", "plots=false", "n_boot=50"]) == 0
+    assert (out / "region1.md").exists() and not (out / "plots").exists()
+    assert f"`towerbench leaderboard results={results} out={out} plots=false n_boot=50`" in (
+        out / "region2.md"
+    ).read_text()
+    assert cli_main(["leaderboard", f"out={out}"]) == 2
+    assert cli_main(["leaderboard", f"results={tmp_path / 'missing'}"]) == 2
+    assert cli_main(["leaderboard", f"results={results}", "bogus=1"]) == 2
+    assert "error" in capsys.readouterr().err
+
+
+def test_stats_helpers() -> None:
+    x = [1.0, 2.0, 3.0, None, float("nan"), 4.0]
+    assert stats.mean(x) == 2.5 and stats.median(x) == 2.5
+    assert math.isclose(stats.sample_sd(x), np.std([1, 2, 3, 4], ddof=1))
+    assert math.isnan(stats.mean([])) and math.isnan(stats.sample_sd([1.0]))
+    lo, hi = stats.bootstrap_mean_ci(x, np.random.default_rng(0), 2000)
+    assert 1.0 < lo < 2.5 < hi < 4.0
+    assert stats.bootstrap_mean_ci(x, np.random.default_rng(0)) == stats.bootstrap_mean_ci(
+        x, np.random.default_rng(0)
+    )
+    assert stats.bootstrap_mean_ci([5.0], np.random.default_rng(0)) == (5.0, 5.0)
+    assert all(math.isnan(v) for v in stats.bootstrap_mean_ci([], np.random.default_rng(0)))
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(0, 1, 40), rng.normal(1, 1, 40)
+    assert math.isclose(stats.mann_whitney_p(a, b), sps.mannwhitneyu(a, b).pvalue)
+    assert stats.mann_whitney_p(a, b) < 0.01
+    assert stats.mann_whitney_p([1.0, 1.0], [1.0]) == 1.0
+    assert math.isnan(stats.mann_whitney_p([], [1.0]))
+
+
+def test_step_best_cost() -> None:
+    grid = np.array([0.5, 1.0, 1.5, 2.5, 4.0])
+    got = step_best_cost([[1.0, 10.0], [2.0, 12.0], [3.0, 7.0]], grid)
+    assert got.tolist() == [math.inf, 10.0, 10.0, 10.0, 7.0]  # running minimum, step after each time
+    assert np.isinf(step_best_cost([], grid)).all()
+
+
+def test_paper_numbers_and_mapping() -> None:
+    assert set(paper.PAPER_TABLES) == {1, 2, 3}
+    for rows in paper.PAPER_TABLES.values():
+        assert set(rows) == set(paper.PAPER_ALGORITHMS)
+    assert paper.PAPER_TABLES[1]["A*"] == paper.PaperRow(10.58, 1.82, 46.89, 2.15, 100)
+    assert paper.PAPER_TABLES[2]["MIT*"] == paper.PaperRow(0.52, 0.12, 35.12, 1.85, 98)
+    assert paper.PAPER_TABLES[3]["BBI-RRT* Connect"] == paper.PaperRow(0.27, 0.06, 32.22, 1.54, 100)
+    assert paper.PAPER_TABLE6["MIT*"] == paper.PaperTestARow(0.97, 75.61, 100, 64)
+    assert paper.paper_row("ompl_aorrtc", 1) == paper.PAPER_TABLES[1]["MIT*"]
+    assert paper.paper_row("ompl_rrt_connect", 1) is None
+    assert paper.display_name("ompl_bit_star") == "MIT* (stand-in)"
+    assert paper.display_name("a_star") == "A*"

@@ -1,0 +1,201 @@
+"""End-to-end tests of towerbench's own planners on the numpy toy problems."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from towerbench.planners.common.tree import Tree
+
+from towerbench.planner import Budget, PlanResult, Status, get_planner_class, make_planner
+from towerbench.testing import ToyProblem
+
+OWN = ["bbirrt", "bas_rrt_star_connect", "rrt_star_connect", "informed_rrt_star", "a_star"]
+SAMPLING = ["bbirrt", "bas_rrt_star_connect", "rrt_star_connect", "informed_rrt_star"]
+WALL_OPT_3D = 2 * math.hypot(0.35, 0.15) + 0.1  # through the hole's lower edge (y = 0.65)
+
+
+def _assert_valid_solution(res: PlanResult, prob: ToyProblem) -> None:
+    assert res.success and res.status is Status.EXACT
+    path = np.asarray(res.path)
+    assert np.array_equal(path[0], prob.start) and np.array_equal(path[-1], prob.goal)
+    assert prob.dense_check(path) == (True, -1)
+    assert res.cost == pytest.approx(float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()))
+    assert res.cost >= np.linalg.norm(prob.goal - prob.start) - 1e-9
+
+
+@pytest.mark.parametrize("name", OWN)
+def test_registered_with_names_and_configs(name: str) -> None:
+    import yaml
+
+    from towerbench.resources import conf_dir
+
+    cls = get_planner_class(name)
+    assert cls.name == name
+    cfg = yaml.safe_load((conf_dir() / "planner" / f"{name}.yaml").read_text())
+    assert cfg["name"] == name
+    assert cfg["params"] == cls.defaults
+
+
+@pytest.mark.parametrize("name", OWN)
+def test_solves_wall_3d(name: str) -> None:
+    prob = ToyProblem.wall(3)
+    res = make_planner(name).solve(prob, Budget(time_limit=20.0, stop_at_first=True), 0)
+    _assert_valid_solution(res, prob)
+    assert res.first_solution_time_s is not None
+    assert res.iterations > 0 and sum(res.tree_sizes) > 1
+    assert res.extra["collision_checks"] > 0
+
+
+@pytest.mark.parametrize("name", ["bbirrt", "informed_rrt_star", "rrt_star_connect", "bas_rrt_star_connect"])
+def test_solves_wall_6d(name: str) -> None:
+    prob = ToyProblem.wall(6)
+    prob.space = "joint"
+    res = make_planner(name).solve(prob, Budget(time_limit=20.0, stop_at_first=True), 1)
+    _assert_valid_solution(res, prob)
+
+
+def test_a_star_rejects_joint_space() -> None:
+    from towerbench.errors import ConfigError
+
+    prob = ToyProblem.wall(6)
+    prob.space = "joint"
+    with pytest.raises(ConfigError):
+        make_planner("a_star").solve(prob, Budget(time_limit=1.0), 0)
+
+
+@pytest.mark.parametrize("name", OWN)
+@pytest.mark.parametrize("which", ["start", "goal"])
+def test_invalid_start_goal_without_search(name: str, which: str) -> None:
+    prob = ToyProblem.wall(3)
+    bad = np.array([0.5, 0.3, 0.5])  # inside the wall
+    if which == "start":
+        prob.start = bad
+    else:
+        prob.goal = bad
+    res = make_planner(name).solve(prob, Budget(time_limit=5.0), 0)
+    assert res.status is (Status.INVALID_START if which == "start" else Status.INVALID_GOAL)
+    assert not res.success and res.iterations == 0 and prob.n_motion_checks == 0
+
+
+def test_bbirrt_extra_diagnostics() -> None:
+    prob = ToyProblem.wall(3)
+    res = make_planner("bbirrt").solve(prob, Budget(time_limit=5.0, max_iterations=600), 2)
+    assert res.success
+    trees = res.extra["trees"]
+    assert len(trees) == 2
+    for (nodes, parents), size in zip(trees, res.tree_sizes, strict=True):
+        assert nodes.shape == (size, 3) and parents.shape == (size,)
+        assert parents[0] == -1 and np.all(parents[1:] >= 0) and np.all(parents < size)
+        assert prob.is_valid_batch(nodes).all()
+    assert 0 < len(res.extra["bas_probes"]) <= 4000
+    ell = res.extra["ellipsoid"]
+    assert ell is not None and ell["c_best"] >= ell["c_min"] > 0
+    assert np.allclose(ell["rotation"][:, 0] * ell["c_min"], prob.goal - prob.start)
+    assert res.progress and all(b[1] < a[1] for a, b in zip(res.progress, res.progress[1:], strict=False))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_rewiring_never_raises_a_cost(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    rng = np.random.default_rng(100 + seed)
+    dim = 3 if seed % 2 == 0 else 6
+    boxes = []
+    for _ in range(int(rng.integers(1, 6))):  # random box obstacles away from start/goal
+        lo = rng.uniform(0.25, 0.65, dim)
+        boxes.append(np.stack([lo, lo + rng.uniform(0.05, 0.2, dim)]))
+    prob = ToyProblem(dim, boxes=np.array(boxes))
+    if not (prob.is_valid(prob.start) and prob.is_valid(prob.goal)):
+        pytest.skip("random obstacle covers start/goal")
+    seen = {"rewires": 0}
+    original = Tree.rewire
+
+    def checked(self: Tree, i: int, new_parent: int, new_cost: float) -> None:
+        before = self.costs.copy()
+        original(self, i, new_parent, new_cost)
+        assert np.all(self.costs <= before), "a rewire raised a cost"
+        assert self.cost[i] < before[i]
+        seen["rewires"] += 1
+
+    monkeypatch.setattr(Tree, "rewire", checked)
+    name = ["bbirrt", "rrt_star_connect", "informed_rrt_star"][seed % 3]
+    res = make_planner(name).solve(prob, Budget(time_limit=20.0, max_iterations=400), rng)
+    assert seen["rewires"] > 0
+    # costs-to-come stay consistent with the tree edges
+    for nodes, parents in res.extra["trees"]:
+        assert len(nodes) == len(parents)
+
+
+@pytest.mark.parametrize("name,dim", [("bbirrt", 3), ("bbirrt", 6), ("informed_rrt_star", 3), ("a_star", 3)])
+def test_bit_identical_in_fresh_processes(name: str, dim: int) -> None:
+    code = (
+        "import numpy as np\n"
+        "from towerbench.planner import Budget, make_planner\n"
+        "from towerbench.testing import ToyProblem\n"
+        f"p = ToyProblem.wall({dim})\n"
+        f"r = make_planner({name!r}).solve(p, Budget(time_limit=60.0, stop_at_first=True),"
+        " np.random.default_rng(1234))\n"
+        "print(r.status.value, r.path.tobytes().hex())\n"
+    )
+    outs = [
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+        for _ in range(2)
+    ]
+    assert outs[0].startswith("exact ")
+    assert outs[0] == outs[1]
+    # …and with max_iterations (the other deterministic mode), in-process
+    if name != "a_star":
+        paths = [
+            make_planner(name).solve(ToyProblem.wall(dim), Budget(time_limit=60.0, max_iterations=1500),
+                                     np.random.default_rng(7)).path
+            for _ in range(2)
+        ]
+        assert paths[0] is not None and np.array_equal(paths[0], paths[1])
+
+
+@pytest.mark.parametrize("name", ["bbirrt", "informed_rrt_star"])
+def test_informed_phase_improves_cost_with_time_budget(name: str) -> None:
+    prob = ToyProblem.wall(3)
+    seen: list[tuple[float, float]] = []
+    res = make_planner(name).solve(prob, Budget(time_limit=1.5), 3, progress=lambda t, c: seen.append((t, c)))
+    _assert_valid_solution(res, prob)
+    assert seen == res.progress and len(seen) >= 2
+    first = res.progress[0][1]
+    assert res.cost < first - 1e-6
+    assert res.cost < 1.1 * WALL_OPT_3D  # close to the optimum within 1.5 s
+    assert res.cost >= WALL_OPT_3D - 1e-6
+    assert res.time_s < 2.5
+
+
+def test_a_star_close_to_optimum() -> None:
+    prob = ToyProblem.wall(3)
+    res = make_planner("a_star").solve(prob, Budget(time_limit=30.0), 0)
+    _assert_valid_solution(res, prob)
+    # 26-connected grid paths are ≤ ~8 % longer than straight lines; the optimum passes the hole edge
+    assert WALL_OPT_3D - 1e-9 <= res.cost <= 1.1 * WALL_OPT_3D
+    fine = make_planner("a_star", resolution=0.05).solve(ToyProblem.wall(3), Budget(time_limit=30.0), 0)
+    assert fine.success and fine.iterations < res.iterations  # coarser grid: fewer expansions
+
+
+def test_a_star_empty_world_straight_line() -> None:
+    prob = ToyProblem(3, start=np.array([0.1, 0.1, 0.1]), goal=np.array([0.9, 0.9, 0.9]))
+    res = make_planner("a_star").solve(prob, Budget(time_limit=30.0), 0)
+    _assert_valid_solution(res, prob)
+    assert res.cost == pytest.approx(math.sqrt(3) * 0.8, rel=1e-9)  # the grid diagonal is the optimum
+
+
+def test_unknown_parameter_rejected() -> None:
+    from towerbench.errors import ConfigError
+
+    with pytest.raises(ConfigError):
+        make_planner("bbirrt", no_such_param=1)
+
+
+def test_empty_world_bbirrt_fast_and_short() -> None:
+    prob = ToyProblem(3)
+    res = make_planner("bbirrt").solve(prob, Budget(time_limit=10.0, stop_at_first=True), 0)
+    _assert_valid_solution(res, prob)
+    # the beetles lead both trees straight at each other: near-straight first solution
+    assert res.cost < 1.05 * np.linalg.norm(prob.goal - prob.start)

@@ -1,0 +1,50 @@
+"""JSON schema of one trial record in ``results.jsonl`` (one object per line, SI units)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+_NUM = {"type": ["number", "null"]}
+_INT = {"type": ["integer", "null"]}
+
+TRIAL_SCHEMA: dict[str, Any] = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "towerbench trial",
+    "type": "object",
+    "required": [
+        "planner", "planner_params", "region", "query", "space", "seed", "run", "success", "status",
+        "time_s", "first_solution_time_s", "cost_cm", "joint_length_rad", "smoothness",
+        "min_manipulability", "mean_manipulability", "min_clearance_m", "collision_checks",
+        "iterations", "joint_path", "ee_path", "progress", "versions", "host",
+    ],
+    "properties": {
+        "planner": {"type": "string"},
+        "planner_params": {"type": "object"},
+        "region": {"type": "integer", "minimum": 1},
+        "query": {"type": "integer", "minimum": 0},
+        "query_name": {"type": "string"},
+        "space": {"enum": ["task", "joint"]},
+        "seed": {"type": "integer"},
+        "run": {"type": "integer", "minimum": 0},
+        "success": {"type": "boolean"},
+        "status": {"type": "string"},
+        "time_s": {"type": "number", "minimum": 0},
+        "first_solution_time_s": _NUM,
+        "cost_cm": _NUM,  # tool-tip path length, centimetres (as the paper's tables)
+        "joint_length_rad": _NUM,
+        "smoothness": _NUM,  # Σ of squared joint-angle changes between waypoints, rad² (the paper's R)
+        "min_manipulability": _NUM,
+        "mean_manipulability": _NUM,
+        "min_clearance_m": _NUM,
+        "collision_checks": {"type": "integer", "minimum": 0},
+        "motion_checks": _INT,
+        "iterations": {"type": "integer", "minimum": 0},
+        "tree_sizes": {"type": "array", "items": {"type": "integer"}},
+        "joint_path": {"type": ["array", "null"], "items": {"type": "array", "items": {"type": "number"}}},
+        "ee_path": {"type": ["array", "null"], "items": {"type": "array", "items": {"type": "number"}}},
+        "progress": {"type": "array", "items": {"type": "array", "items": {"type": "number"}}},
+        "versions": {"type": "object"},
+        "host": {"type": "object"},
+        "error": {"type": ["string", "null"]},
+    },
+}
