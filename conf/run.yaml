@@ -4,7 +4,7 @@
 defaults:
   - run_schema
   - planner: bbirrt
-  - region: 2
+  - region: "2"
   - _self_
 
 space: task            # task (3-D tool-tip position, fixed orientation) | joint (6-D)

@@ -27,7 +27,9 @@ RUNS = 4
 N_BOOT = 300  # fewer resamples keep the tests fast; the CLI default is 2000
 
 
-def synthetic_record(rng: np.random.Generator, planner: str, region: int, query: int, run: int) -> dict[str, Any]:
+def synthetic_record(
+    rng: np.random.Generator, planner: str, region: int, query: int, run: int
+) -> dict[str, Any]:
     """One schema-valid trial record with random but seeded numbers."""
     speed = {"bbirrt": 0.3, "rrt_star_connect": 0.6}.get(planner, 0.5)
     success = bool(rng.random() < (0.95 if planner == "bbirrt" else 0.75))
@@ -81,7 +83,10 @@ def write_fixture(root: Path, seed: int = 7) -> list[dict[str, Any]]:
     rng = np.random.default_rng(seed)
     recs = [
         synthetic_record(rng, p, r, q, k)
-        for p in PLANNERS for r in REGIONS for q in range(QUERIES) for k in range(RUNS)
+        for p in PLANNERS
+        for r in REGIONS
+        for q in range(QUERIES)
+        for k in range(RUNS)
     ]
     a = root / "multirun" / "2026-01-01" / "0"
     b = root / "multirun" / "2026-01-02" / "0"
@@ -103,7 +108,9 @@ def fixture_dir(tmp_path: Path) -> tuple[Path, list[dict[str, Any]]]:
 
 
 @pytest.fixture()
-def board(fixture_dir: tuple[Path, list[dict[str, Any]]], tmp_path: Path) -> tuple[Path, list[dict[str, Any]]]:
+def board(
+    fixture_dir: tuple[Path, list[dict[str, Any]]], tmp_path: Path
+) -> tuple[Path, list[dict[str, Any]]]:
     results, recs = fixture_dir
     out = tmp_path / "board"
     lb.write_leaderboard(results, out, n_boot=N_BOOT, command="towerbench leaderboard results=R out=O")
@@ -196,7 +203,7 @@ def test_numbers_recomputed_from_records(board: tuple[Path, list[dict[str, Any]]
         header, md_rows = md_table(out / f"region{r}.md")
         col = {h: i for i, h in enumerate(header)}
         ref = [x for x in recs if x["region"] == r and x["planner"] == "bbirrt"]
-        for row, md in zip(csv_rows, md_rows):
+        for row, md in zip(csv_rows, md_rows, strict=True):
             trials = [x for x in recs if x["region"] == r and x["planner"] == row["planner"]]
             t = np.array([x["time_s"] for x in trials])
             ok = [x for x in trials if x["success"]]
@@ -219,7 +226,9 @@ def test_numbers_recomputed_from_records(board: tuple[Path, list[dict[str, Any]]
             # bootstrap CI: recomputed the documented way (fresh default_rng(0), percentile)
             idx = np.random.default_rng(0).integers(0, len(t), (N_BOOT, len(t)))
             lo, hi = np.quantile(t[idx].mean(axis=1), [0.025, 0.975])
-            assert math.isclose(float(row["time_ci_low_s"]), lo) and math.isclose(float(row["time_ci_high_s"]), hi)
+            assert math.isclose(float(row["time_ci_low_s"]), lo) and math.isclose(
+                float(row["time_ci_high_s"]), hi
+            )
             assert float(row["time_ci_low_s"]) <= t.mean() <= float(row["time_ci_high_s"])
             if row["planner"] == "bbirrt":
                 assert row["p_time_vs_reference"] == "" == row["p_cost_vs_reference"]
@@ -237,7 +246,9 @@ def test_numbers_recomputed_from_records(board: tuple[Path, list[dict[str, Any]]
             assert md[col["Time 95 % CI (s)"]] == f"[{lo:.3f}, {hi:.3f}]"
 
 
-def test_regeneration_is_byte_identical(fixture_dir: tuple[Path, list[dict[str, Any]]], tmp_path: Path) -> None:
+def test_regeneration_is_byte_identical(
+    fixture_dir: tuple[Path, list[dict[str, Any]]], tmp_path: Path
+) -> None:
     results, _ = fixture_dir
     texts = []
     for _ in range(2):
@@ -247,14 +258,17 @@ def test_regeneration_is_byte_identical(fixture_dir: tuple[Path, list[dict[str, 
     assert texts[0] == texts[1] and len(texts[0]) == 2 * len(REGIONS) + 2
 
 
-def test_cli(fixture_dir: tuple[Path, list[dict[str, Any]]], tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+def test_cli(
+    fixture_dir: tuple[Path, list[dict[str, Any]]], tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
     results, _ = fixture_dir
     out = tmp_path / "cli"
     assert cli_main(["leaderboard", f"results={results}", f"out={out}", "plots=false", "n_boot=50"]) == 0
     assert (out / "region1.md").exists() and not (out / "plots").exists()
-    assert f"`towerbench leaderboard results={results} out={out} plots=false n_boot=50`" in (
-        out / "region2.md"
-    ).read_text()
+    assert (
+        f"`towerbench leaderboard results={results} out={out} plots=false n_boot=50`"
+        in (out / "region2.md").read_text()
+    )
     assert cli_main(["leaderboard", f"out={out}"]) == 2
     assert cli_main(["leaderboard", f"results={tmp_path / 'missing'}"]) == 2
     assert cli_main(["leaderboard", f"results={results}", "bogus=1"]) == 2

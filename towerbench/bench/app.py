@@ -16,6 +16,7 @@ range — surface as :class:`~towerbench.errors.TowerbenchError` (one line on st
 from __future__ import annotations
 
 import contextlib
+import itertools
 import os
 import re
 import sys
@@ -89,6 +90,15 @@ def _group_options(group: str) -> list[str]:
     return sorted(names)
 
 
+def _raised_by_config_libs(err: BaseException) -> bool:
+    """Whether the innermost frame of ``err`` is in Hydra or OmegaConf (config composition)."""
+    tb = err.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    module = tb.tb_frame.f_globals.get("__name__", "") if tb is not None else ""
+    return module.split(".")[0] in ("hydra", "omegaconf")
+
+
 def user_error(err: BaseException) -> TowerbenchError:
     """A one-line :class:`TowerbenchError` for a Hydra/OmegaConf error caused by the user's overrides."""
     msg = str(err)
@@ -106,29 +116,115 @@ def user_error(err: BaseException) -> TowerbenchError:
     return ConfigError("invalid config: " + ": ".join(parts))
 
 
+_INT_GROUP_VALUE = re.compile(r"^(?P<key>[+~]{0,2}region)=(?P<vals>\d+(?:\s*,\s*\d+)*)$")
+
+
+def quote_group_ints(args: Sequence[str]) -> list[str]:
+    """``region=2`` → ``region="2"`` (and ``region=1,2`` → ``region="1","2"``).
+
+    Hydra parses ``2`` as an int and refuses it as a config-group choice; the region files are named
+    ``1.yaml`` … so the override must be a string.
+    """
+    out = []
+    for a in args:
+        m = _INT_GROUP_VALUE.match(a)
+        if m:
+            vals = ",".join(f'"{v.strip()}"' for v in m["vals"].split(","))
+            a = f"{m['key']}={vals}"
+        out.append(a)
+    return out
+
+
+def _expand(overrides: Sequence[str], limit: int = 256) -> list[list[str]]:
+    """The job override lists of a sweep (at most ``limit``), hydra.* overrides left out."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    choices: list[list[str]] = []
+    for o in OverridesParser.create().parse_overrides(list(overrides)):
+        key = o.get_key_element()
+        if key.lstrip("+~").startswith("hydra"):
+            continue
+        if o.is_sweep_override():
+            choices.append(quote_group_ints([f"{key}={v}" for v in o.sweep_string_iterator()]))
+        else:
+            choices.append([o.input_line])
+    return [list(c) for c in itertools.islice(itertools.product(*choices), limit)]
+
+
+def prevalidate(overrides: Sequence[str]) -> None:
+    """Compose and validate every job of the (sweep) overrides before Hydra starts any job.
+
+    Raises:
+        TowerbenchError: The first user error, as a one-line message.
+    """
+    from hydra import compose, initialize_config_module
+
+    with initialize_config_module(CONFIG_MODULE, version_base=VERSION_BASE):
+        for job in _expand(overrides):
+            validate(compose(CONFIG_NAME, overrides=job))
+
+
 def run_app(argv: Sequence[str]) -> int:
     """Run ``towerbench run`` with Hydra command-line arguments; returns the exit status.
 
     Supports Hydra's flags (``-m``/``--multirun``, ``--cfg job``, ``--help``, …) and override grammar.
+    Every job's config is composed and validated first, so a bad value in a sweep fails before any job
+    runs; errors inside a single-run job are re-raised here (one line, no Hydra report).
 
     Raises:
         TowerbenchError: A user error (the CLI prints it as one line and exits 2).
     """
     import hydra
+    from hydra._internal.utils import get_args_parser  # the parser hydra.main itself uses
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
     register_configs()
-    app = hydra.main(
-        config_path=f"pkg://{CONFIG_MODULE}", config_name=CONFIG_NAME, version_base=VERSION_BASE
-    )(run_job)
-    with _hydra_process_state(argv):
+    # flags may follow overrides (argparse stops at the first positional run otherwise)
+    flags = [a for a in argv if a in ("-m", "--multirun")]
+    argv = flags + quote_group_ints([a for a in argv if a not in flags])
+    failure: dict[str, TowerbenchError] = {}
+
+    def task(cfg: DictConfig) -> dict[str, Any] | None:
         try:
-            app()
-        except TowerbenchError:
-            raise
-        except (HydraException, OmegaConfBaseException) as err:
-            raise user_error(err) from err
-        except SystemExit as err:  # argparse (bad flags, --help) exits; keep its status
-            return int(err.code) if isinstance(err.code, int) else (0 if err.code is None else 2)
+            return run_job(cfg)
+        except TowerbenchError as err:
+            if multirun:  # other processes: let the launcher carry it back
+                raise
+            failure["error"] = err
+            return None
+
+    task.__module__ = run_job.__module__
+    task.__qualname__ = run_job.__qualname__
+    try:
+        with _hydra_process_state(argv):
+            args = get_args_parser().parse_args(argv)
+            multirun = bool(args.multirun)
+            if not (args.help or args.hydra_help or args.cfg or args.info or args.shell_completion):
+                prevalidate(args.overrides)
+            app = hydra.main(
+                config_path=f"pkg://{CONFIG_MODULE}", config_name=CONFIG_NAME, version_base=VERSION_BASE
+            )
+            app(task)()
+    except TowerbenchError:
+        raise
+    except (HydraException, OmegaConfBaseException) as err:
+        raise user_error(err) from err
+    except (ValueError, TypeError, KeyError) as err:
+        if not _raised_by_config_libs(err):
+            raise  # a bug, not a user error: keep the traceback
+        raise user_error(err) from err
+    except SystemExit as err:  # argparse (bad flags, --help) exits; keep its status
+        return int(err.code) if isinstance(err.code, int) else (0 if err.code is None else 2)
+    finally:
+        _clear_global_hydra()
+    if "error" in failure:
+        raise failure["error"]
     return 0
+
+
+def _clear_global_hydra() -> None:
+    """Let a later in-process call (tests, notebooks) initialize Hydra again."""
+    from hydra.core.global_hydra import GlobalHydra
+
+    GlobalHydra.instance().clear()

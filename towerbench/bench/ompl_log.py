@@ -134,7 +134,8 @@ def format_log(
         host: Host name.
         cpu: CPU description (optional section).
         setup: Free text describing the setup (e.g. the resolved config).
-        version: ``"<lib> <version>"`` first line (e.g. ``"towerbench 0.1.0"``).
+        version: ``"<lib> version <x.y.z>"`` first line (the parser reads tokens 0 and -1 and needs
+            ``version`` as token 1), e.g. ``"towerbench version 0.1.0"``.
         started: Start time (default now).
         total_time_s: Time spent collecting the data (default: sum of trial times).
     """
@@ -148,7 +149,7 @@ def format_log(
     out: list[str] = []
     if version:
         out.append(version)
-    out.append(f"Experiment {experiment}")
+    out.append(f"Experiment {'_'.join(experiment.split())}")  # the parser keeps only the last token
     props = properties or {}
     out.append(f"{len(props)} experiment properties")
     for name, (typ, value) in props.items():

@@ -12,6 +12,7 @@ user ``query_file`` over the tower world.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime as _dt
 import importlib
@@ -341,6 +342,7 @@ class TrialRunner:
             if s.record and todo:
                 recorder = self.recorder_factory(self.out_dir / RECORDING_NAME)
             invalid_reported: set[int] = set()
+            scene_written = False
             desc = f"{s.planner} r{s.region} {s.space}"
             with (
                 ResultsWriter(self.results_path) as writer,
@@ -359,7 +361,11 @@ class TrialRunner:
                             rec.get("error") or rec["status"],
                         )
                     if recorder is not None:
-                        recorder = self._record(recorder, rec, problem, result, metrics)
+                        if not scene_written and getattr(problem, "world", None) is not None:
+                            scene_written = True  # the static tower, once per file
+                            recorder = self._guarded(recorder, "scene", problem.world)
+                        if recorder is not None:
+                            recorder = self._guarded(recorder, "trial", rec, problem, result, metrics)
                     bar.update(bool(rec["success"]))
         finally:
             if recorder is not None:
@@ -369,12 +375,16 @@ class TrialRunner:
         self.write_ompl_log(records)
         return records
 
-    def _record(self, recorder: Any, rec: dict[str, Any], problem: Any, result: Any, metrics: Any) -> Any:
+    def _guarded(self, recorder: Any, method: str, *args: Any) -> Any:
+        """Call ``recorder.<method>(*args)``; after an error, close it and return None (stop recording)."""
         try:
-            recorder.trial(rec, problem, result, metrics)
+            getattr(recorder, method)(*args)
         except Exception as err:  # the recording is a by-product: never lose the benchmark to it
-            log.warning("MCAP recording stopped after an error: %s: %s", type(err).__name__, err)
-            recorder.close()
+            log.warning(
+                "MCAP recording stopped after an error in %s: %s: %s", method, type(err).__name__, err
+            )
+            with contextlib.suppress(Exception):
+                recorder.close()
             return None
         return recorder
 
@@ -396,7 +406,7 @@ class TrialRunner:
         return ompl_log.write_log(
             self.out_dir / OMPL_LOG_NAME,
             records,
-            experiment=f"towerbench region{s.region} {s.space}",
+            experiment=f"towerbench-region{s.region}-{s.space}",
             properties={
                 "region": ("INTEGER", s.region),
                 "space": ("VARCHAR", s.space),
@@ -409,7 +419,7 @@ class TrialRunner:
             host=str(host.get("hostname")),
             cpu=f"{host.get('cpu')} ({host.get('cores')} cores)",
             setup=json.dumps(dataclasses.asdict(s), sort_keys=True, indent=1),
-            version=f"towerbench {__version__}",
+            version=f"towerbench version {__version__}",
         )
 
 

@@ -150,8 +150,14 @@ class TowerConfig:
 
     def __post_init__(self) -> None:
         # accept lists (e.g. from Hydra) but store tuples so the config is hashable and immutable
-        for name in ("panel_heights", "bracing", "strut_levels", "gusset_levels", "splice_heights",
-                     "diagonal_sections"):
+        for name in (
+            "panel_heights",
+            "bracing",
+            "strut_levels",
+            "gusset_levels",
+            "splice_heights",
+            "diagonal_sections",
+        ):
             object.__setattr__(self, name, tuple(getattr(self, name)))
 
     def validate(self) -> None:
@@ -231,12 +237,20 @@ class Member:
         lo, hi = (0.0, self.length) if clip is None else clip
         out: list[Box] = []
         spans = [(0.0, self.length), (self.trims[0], self.length - self.trims[1])]
-        for k, ((a0, a1), (u, v)) in enumerate(zip(spans, ((w0, w1), (w1, w0)))):
+        for k, ((a0, a1), (u, v)) in enumerate(zip(spans, ((w0, w1), (w1, w0)), strict=True)):
             b0, b1 = max(a0, lo), min(a1, hi)
             if b1 - b0 <= 1e-9:
                 continue
-            out.append(box_from_corner(f"{self.id}/flange{k}", self.kind, self.id, s0 + b0 * a, (u, v, a),
-                                       (sec.b, sec.t, b1 - b0)))
+            out.append(
+                box_from_corner(
+                    f"{self.id}/flange{k}",
+                    self.kind,
+                    self.id,
+                    s0 + b0 * a,
+                    (u, v, a),
+                    (sec.b, sec.t, b1 - b0),
+                )
+            )
         return out
 
 
@@ -286,12 +300,21 @@ class Bolt:
         spec = BOLT_SPECS[self.size]
         o, ax = np.asarray(self.origin), np.asarray(self.axis)
         d0, d1 = self.grip
-        shank_len = d1 - d0 + spec.nut_height + spec.protrusion
+        shank_len = 0.5 * (d1 - d0)
         return [
-            cylinder_along(f"{self.id}/head", "bolt_head", self.id, o + (d0 - spec.head_height) * ax, ax,
-                           spec.head_height, spec.hex_radius),
+            cylinder_along(
+                f"{self.id}/head",
+                "bolt_head",
+                self.id,
+                o + (d0 - spec.head_height) * ax,
+                ax,
+                spec.head_height,
+                spec.hex_radius,
+            ),
             cylinder_along(f"{self.id}/shank", "bolt_shank", self.id, o + d0 * ax, ax, shank_len, spec.d / 2),
-            cylinder_along(f"{self.id}/nut", "nut", self.id, o + d1 * ax, ax, spec.nut_height, spec.hex_radius),
+            cylinder_along(
+                f"{self.id}/nut", "nut", self.id, o + d1 * ax, ax, spec.nut_height, spec.hex_radius
+            ),
         ]
 
 
@@ -442,10 +465,26 @@ class _Builder:
         return float(np.dot(v, _in_face_dir(self.cfg, leg, face))), float(np.dot(v, self.normals[face]))
 
     # ---- records
-    def add_bolt(self, size: str, origin: FloatArray, axis: FloatArray, grip: tuple[float, float],
-                 members: Sequence[str], plates: Sequence[str] = ()) -> int:
-        self.bolts.append(Bolt(f"bolt{len(self.bolts):04d}", size, _tup(origin), _tup(_unit(axis)),
-                               (float(grip[0]), float(grip[1])), tuple(members), tuple(plates)))
+    def add_bolt(
+        self,
+        size: str,
+        origin: FloatArray,
+        axis: FloatArray,
+        grip: tuple[float, float],
+        members: Sequence[str],
+        plates: Sequence[str] = (),
+    ) -> int:
+        self.bolts.append(
+            Bolt(
+                f"bolt{len(self.bolts):04d}",
+                size,
+                _tup(origin),
+                _tup(_unit(axis)),
+                (float(grip[0]), float(grip[1])),
+                tuple(members),
+                tuple(plates),
+            )
+        )
         return len(self.bolts) - 1
 
 
@@ -455,7 +494,9 @@ def _trim_for_corner(b: _Builder, m: Member, at_start: bool, leg: int, face: int
     trims = list(m.trims)
     k = 0 if at_start else 1
     for _ in range(200):
-        m2 = Member(m.id, m.kind, m.section, m.start, m.end, m.flange_dirs, (trims[0], trims[1]), m.face, m.leg)
+        m2 = Member(
+            m.id, m.kind, m.section, m.start, m.end, m.flange_dirs, (trims[0], trims[1]), m.face, m.leg
+        )
         boxes = m2.primitives()
         fl1 = [bx for bx in boxes if bx.name.endswith("flange1")]
         if not fl1:
@@ -485,8 +526,17 @@ class _End:
     gusset: bool = False
 
 
-def _brace(b: _Builder, mid: str, kind: str, sec: AngleSection, face: int, ea: _End, eb: _End, inside: bool,
-           heel_up: bool) -> tuple[Member, FloatArray, FloatArray, float, float]:
+def _brace(
+    b: _Builder,
+    mid: str,
+    kind: str,
+    sec: AngleSection,
+    face: int,
+    ea: _End,
+    eb: _End,
+    inside: bool,
+    heel_up: bool,
+) -> tuple[Member, FloatArray, FloatArray, float, float]:
     """Build a bracing member from end ``ea`` to ``eb``.
 
     Returns the member (without end bolts), the face-plane working line start and unit direction, and the
@@ -530,7 +580,7 @@ def _brace(b: _Builder, mid: str, kind: str, sec: AngleSection, face: int, ea: _
             m = _trim_for_corner(b, m, at_start, end_.leg, face, inside)
     # end bolts at legs
     t_leg, t_p, t_m = b.leg_sec.t, cfg.plate_thickness, sec.t
-    for (s_bolts, _), end_, sign in zip(s_cuts, (ea, eb), (1.0, -1.0)):
+    for (s_bolts, _), end_, sign in zip(s_cuts, (ea, eb), (1.0, -1.0), strict=True):
         if end_.leg < 0:
             continue
         key = (end_.leg, face, end_.level)
@@ -542,8 +592,18 @@ def _brace(b: _Builder, mid: str, kind: str, sec: AngleSection, face: int, ea: _
                 grip = (0.0, t_leg + t_m)
             else:
                 grip = (-t_m, t_leg + (t_p if end_.gusset else 0.0))
-            members = (mid,) if inside and end_.gusset else (mid, _leg_id_at(b, end_.leg, float(
-                np.dot(o - _leg_axis(cfg, end_.leg)[0], _leg_axis(cfg, end_.leg)[1]))))
+            members = (
+                (mid,)
+                if inside and end_.gusset
+                else (
+                    mid,
+                    _leg_id_at(
+                        b,
+                        end_.leg,
+                        float(np.dot(o - _leg_axis(cfg, end_.leg)[0], _leg_axis(cfg, end_.leg)[1])),
+                    ),
+                )
+            )
             idx = b.add_bolt(cfg.bolt_bracing, o, n, grip, members)
             if end_.gusset:
                 b.gusset_bolts.setdefault(key, []).append(idx)
@@ -568,8 +628,16 @@ def _line_intersection(p1: FloatArray, d1: FloatArray, p2: FloatArray, d2: Float
     return float(sol[0]), float(sol[1])
 
 
-def _filler(b: _Builder, pid: str, origin: FloatArray, along: FloatArray, face: int, thickness: float,
-            members: tuple[str, ...], size: float = 0.07) -> None:
+def _filler(
+    b: _Builder,
+    pid: str,
+    origin: FloatArray,
+    along: FloatArray,
+    face: int,
+    thickness: float,
+    members: tuple[str, ...],
+    size: float = 0.07,
+) -> None:
     n = b.normals[face]
     a = _unit(along - np.dot(along, n) * n)
     t = np.cross(n, a)
@@ -586,8 +654,19 @@ def _build_legs(b: _Builder) -> None:
         _, _, fa, fb = _leg_dirs(cfg, leg)
         for k in range(len(cuts) - 1):
             mid = f"leg{leg}" if len(cuts) == 2 else f"leg{leg}_{k}"
-            b.members.append(Member(mid, "leg", cfg.leg_section, _tup(b.heel(leg, cuts[k])),
-                                    _tup(b.heel(leg, cuts[k + 1])), (_tup(fa), _tup(fb)), (0.0, 0.0), -1, leg))
+            b.members.append(
+                Member(
+                    mid,
+                    "leg",
+                    cfg.leg_section,
+                    _tup(b.heel(leg, cuts[k])),
+                    _tup(b.heel(leg, cuts[k + 1])),
+                    (_tup(fa), _tup(fb)),
+                    (0.0, 0.0),
+                    -1,
+                    leg,
+                )
+            )
 
 
 def _build_splices(b: _Builder) -> None:
@@ -606,8 +685,14 @@ def _build_splices(b: _Builder) -> None:
             for w, other in ((fa, fb), (fb, fa)):
                 pid = f"cover_l{leg}_s{j}_{'a' if w is fa else 'b'}"
                 corner = b.heel(leg, s - half) + 0.005 * w
-                box = box_from_corner(pid, "plate", pid, corner, (w, d, -other),
-                                      (lsec.b - 0.005, cfg.splice_plate_length, cfg.splice_plate_thickness))
+                box = box_from_corner(
+                    pid,
+                    "plate",
+                    pid,
+                    corner,
+                    (w, d, -other),
+                    (lsec.b - 0.005, cfg.splice_plate_length, cfg.splice_plate_thickness),
+                )
                 b.plates.append(Plate(pid, "cover", box, (below, above), leg))
                 for u, rows in lines:
                     for v in rows:
@@ -615,8 +700,14 @@ def _build_splices(b: _Builder) -> None:
                             if v + spec.hex_radius > half:
                                 continue
                             o = b.heel(leg, s + sgn * v) + u * w
-                            b.add_bolt(cfg.bolt_leg, o, other, (-cfg.splice_plate_thickness, lsec.t),
-                                       (below if sgn < 0 else above,), (pid,))
+                            b.add_bolt(
+                                cfg.bolt_leg,
+                                o,
+                                other,
+                                (-cfg.splice_plate_thickness, lsec.t),
+                                (below if sgn < 0 else above,),
+                                (pid,),
+                            )
 
 
 def _build_bracing(b: _Builder) -> None:
@@ -650,7 +741,7 @@ def _build_bracing(b: _Builder) -> None:
             dsec = section(cfg.diagonal_sections[p])
             lo, hi = p, p + 1
 
-            def leg_end(leg: int, level: int, from_below: bool, inside: bool) -> _End:
+            def leg_end(leg: int, level: int, from_below: bool, inside: bool, face: int = face) -> _End:
                 s = b.s_of(level) + diag_offset(level, from_below)
                 gus = level in cfg.gusset_levels
                 depth = (b.leg_sec.t + (cfg.plate_thickness if gus else 0.0)) if inside else 0.0
@@ -659,8 +750,12 @@ def _build_bracing(b: _Builder) -> None:
             if cfg.bracing[p] == "X":
                 r_a, r_b = leg_end(left, lo, False, True), leg_end(right, hi, True, True)
                 l_a, l_b = leg_end(right, lo, False, False), leg_end(left, hi, True, False)
-                mr, war, awr, _, _ = _brace(b, f"diag_f{face}_p{p}_r", "brace", dsec, face, r_a, r_b, True, False)
-                ml, wal, awl, _, _ = _brace(b, f"diag_f{face}_p{p}_l", "brace", dsec, face, l_a, l_b, False, False)
+                mr, war, awr, _, _ = _brace(
+                    b, f"diag_f{face}_p{p}_r", "brace", dsec, face, r_a, r_b, True, False
+                )
+                ml, wal, awl, _, _ = _brace(
+                    b, f"diag_f{face}_p{p}_l", "brace", dsec, face, l_a, l_b, False, False
+                )
                 b.members += [mr, ml]
                 tr, _ = _line_intersection(war, awr, wal, awl)
                 lr = float(np.linalg.norm(r_b.wp - r_a.wp))
@@ -668,7 +763,9 @@ def _build_bracing(b: _Builder) -> None:
                 o = war + tr * awr
                 pid = f"filler_f{face}_p{p}"
                 _filler(b, pid, o, awr, face, d_in, (mr.id, ml.id))
-                b.add_bolt(cfg.bolt_bracing, o, b.normals[face], (-dsec.t, d_in + dsec.t), (mr.id, ml.id), (pid,))
+                b.add_bolt(
+                    cfg.bolt_bracing, o, b.normals[face], (-dsec.t, d_in + dsec.t), (mr.id, ml.id), (pid,)
+                )
             else:
                 sm, swa, saw, sea, seb = struts[(face, hi)]
                 sl = float(np.linalg.norm(seb.wp - sea.wp))
@@ -677,13 +774,21 @@ def _build_bracing(b: _Builder) -> None:
                     apex = swa + t_on * saw
                     ea = leg_end(leg, lo, False, False)
                     eb = _End(apex, 0.0)
-                    mk, _, _, _, _ = _brace(b, f"diag_f{face}_p{p}_{tag}", "brace", dsec, face, ea, eb, False, False)
+                    mk, _, _, _, _ = _brace(
+                        b, f"diag_f{face}_p{p}_{tag}", "brace", dsec, face, ea, eb, False, False
+                    )
                     b.members.append(mk)
                     d_in = _depth_at(sea, seb, t_on / sl)
                     pid = f"filler_f{face}_p{p}_{tag}"
                     _filler(b, pid, apex, saw, face, d_in, (mk.id, sm.id))
-                    b.add_bolt(cfg.bolt_bracing, apex, b.normals[face], (-dsec.t, d_in + ssec.t), (mk.id, sm.id),
-                               (pid,))
+                    b.add_bolt(
+                        cfg.bolt_bracing,
+                        apex,
+                        b.normals[face],
+                        (-dsec.t, d_in + ssec.t),
+                        (mk.id, sm.id),
+                        (pid,),
+                    )
 
 
 def _build_gussets(b: _Builder) -> None:
@@ -696,12 +801,19 @@ def _build_gussets(b: _Builder) -> None:
         n = b.normals[face]
         heel = b.heel(leg, s_node)
         pid = f"gusset_l{leg}_f{face}_k{level}"
-        # gusset-to-leg bolts on the leg gauge line, above the node (the outside diagonal uses below)
+        # gusset-to-leg bolts on the leg gauge line, on the side of the node away from the outside
+        # diagonal (which bolts straight through leg flange and gusset)
+        outside_v = [
+            float(np.dot(np.asarray(b.bolts[i].origin) - heel, d)) for i in idxs if b.bolts[i].grip[0] < 0
+        ]
+        side = -1.0 if outside_v and np.mean(outside_v) > 0 else 1.0
         leg_bolts = []
         leg_id = _leg_id_at(b, leg, s_node)
-        for v in (0.0, 0.08, 0.16):
+        for v in (0.0, side * 0.08, side * 0.16):
             o = heel + v * d + cfg.leg_gauge * m
-            leg_bolts.append(b.add_bolt(cfg.bolt_leg, o, n, (0.0, lsec.t + cfg.plate_thickness), (leg_id,), (pid,)))
+            leg_bolts.append(
+                b.add_bolt(cfg.bolt_leg, o, n, (0.0, lsec.t + cfg.plate_thickness), (leg_id,), (pid,))
+            )
         uv = []
         for i in list(idxs) + leg_bolts:
             rel = np.asarray(b.bolts[i].origin) - heel
@@ -711,14 +823,16 @@ def _build_gussets(b: _Builder) -> None:
         v_min = min(v - cfg.plate_edge for _, v, _ in uv)
         v_max = max(v + cfg.plate_edge for _, v, _ in uv)
         corner = heel + u_min * m + v_min * d + lsec.t * n
-        box = box_from_corner(pid, "plate", pid, corner, (m, d, n), (u_max - u_min, v_max - v_min,
-                                                                    cfg.plate_thickness))
+        box = box_from_corner(
+            pid, "plate", pid, corner, (m, d, n), (u_max - u_min, v_max - v_min, cfg.plate_thickness)
+        )
         conn = sorted({mm for i in idxs for mm in b.bolts[i].members} | {leg_id})
         b.plates.append(Plate(pid, "gusset", box, tuple(conn), leg))
         for i in idxs:
             bolt = b.bolts[i]
-            b.bolts[i] = Bolt(bolt.id, bolt.size, bolt.origin, bolt.axis, bolt.grip, bolt.members,
-                              bolt.plates + (pid,))
+            b.bolts[i] = Bolt(
+                bolt.id, bolt.size, bolt.origin, bolt.axis, bolt.grip, bolt.members, bolt.plates + (pid,)
+            )
 
 
 def generate_tower(cfg: TowerConfig) -> Tower:

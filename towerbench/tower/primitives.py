@@ -111,8 +111,14 @@ def box_from_corner(
     center = np.asarray(corner, float) + 0.5 * (lengths[0] * u + lengths[1] * v + lengths[2] * w)
     if np.dot(np.cross(u, v), w) < 0:  # a box is symmetric: flipping one axis keeps it the same set
         v = -v
-    return Box(name, kind, member, _tup(center), frame_quat(u, v, w), (0.5 * lengths[0], 0.5 * lengths[1],
-                                                                       0.5 * lengths[2]))
+    return Box(
+        name,
+        kind,
+        member,
+        _tup(center),
+        frame_quat(u, v, w),
+        (0.5 * lengths[0], 0.5 * lengths[1], 0.5 * lengths[2]),
+    )
 
 
 def cylinder_along(

@@ -1,0 +1,394 @@
+"""``towerbench run``: the installed console script, the Hydra config, multirun, resume and bad input.
+
+The tower problems are swapped for :class:`towerbench.testing.ToyProblem` through the
+``problem_factory`` key, and the planners come from a throw-away plugin distribution written into a
+temporary directory (an entry point in the ``towerbench.planners`` group, as a third party would ship).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import shutil
+import sqlite3
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+from towerbench.bench.schema import TRIAL_SCHEMA
+
+PLUGIN = textwrap.dedent(
+    '''
+    """A toy planner plugin and problem source for towerbench's benchmark-runner tests."""
+    import numpy as np
+
+    from towerbench.errors import InvalidStateError
+    from towerbench.planner import Planner, PlanResult, Status
+    from towerbench.testing import ToyProblem
+
+
+    def _length(path):
+        return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+    class ToyLine(Planner):
+        """Straight line, else one random waypoint drawn from the trial's rng."""
+
+        name = "toy_line"
+        defaults = {"samples": 4000}
+
+        def _solve(self, problem, budget, rng, progress):
+            s, g = problem.start, problem.goal
+            if problem.is_motion_valid(s, g):
+                path = np.stack([s, g])
+                c = _length(path)
+                return PlanResult(True, Status.EXACT, path=path, iterations=1, tree_sizes=[2],
+                                  progress=[(0.0, c)], cost=c, first_solution_time_s=0.0)
+            n = budget.max_iterations or self.params["samples"]
+            for i in range(n):
+                x = problem.sample(rng)
+                if problem.is_valid(x) and problem.is_motion_valid(s, x) and problem.is_motion_valid(x, g):
+                    path = np.stack([s, x, g])
+                    t = 1e-3 * (i + 1)
+                    if progress is not None:
+                        progress(t, _length(path))
+                    c = _length(path)
+                    return PlanResult(True, Status.EXACT, path=path, iterations=i + 1, tree_sizes=[i + 1, 1],
+                                      progress=[(t, c)], cost=c, first_solution_time_s=t)
+            return PlanResult(False, Status.TIMEOUT, iterations=n, tree_sizes=[n, 1])
+
+
+    class ToyCrash(Planner):
+        name = "toy_crash"
+
+        def _solve(self, problem, budget, rng, progress):
+            raise RuntimeError("boom")
+
+
+    class ToySource:
+        """Query 0: free; 1: a wall with a hole; 2: the start inside a box (invalid)."""
+
+        def __init__(self, spec):
+            self.region = spec.region
+
+        def query_names(self):
+            return ["free", "wall", "blocked"]
+
+        def problem(self, query):
+            if query == 0:
+                p = ToyProblem(dim=3)
+            elif query == 1:
+                p = ToyProblem.wall(3, gap=0.25)
+            else:
+                p = ToyProblem(3, boxes=np.array([[[0.0, 0.0, 0.0], [0.2, 0.2, 0.2]]]))
+            if not p.is_valid(p.start):
+                raise InvalidStateError("start", "collision", "inside a toy box")
+            return p
+
+        def metrics(self, problem, path):
+            dq = np.diff(path, axis=0)
+            return {"cost_cm": 100.0 * _length(path), "joint_length_rad": _length(path),
+                    "smoothness": float((dq ** 2).sum()), "min_manipulability": 0.5,
+                    "mean_manipulability": 0.75, "min_clearance_m": min(problem.clearance(x) for x in path),
+                    "joint_path": path.tolist(), "ee_path": path.tolist()}
+
+        def close(self):
+            pass
+
+
+    def toy_problems(spec):
+        return ToySource(spec)
+    '''
+)
+ENTRY_POINTS = "[towerbench.planners]\ntoy_line = tb_toy_plugin:ToyLine\ntoy_crash = tb_toy_plugin:ToyCrash\n"
+FACTORY = "problem_factory=tb_toy_plugin:toy_problems"
+
+
+@pytest.fixture(scope="module")
+def plugin_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    d = tmp_path_factory.mktemp("plugin")
+    (d / "tb_toy_plugin.py").write_text(PLUGIN)
+    info = d / "tb_toy_plugin-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: tb-toy-plugin\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(ENTRY_POINTS)
+    return d
+
+
+@pytest.fixture
+def in_process_plugin(plugin_dir: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    monkeypatch.syspath_prepend(str(plugin_dir))
+    return plugin_dir
+
+
+def towerbench(
+    args: list[str], cwd: Path, plugin: Path, timeout: float = 120
+) -> subprocess.CompletedProcess[str]:
+    """Run the installed console script (the venv's bin) from ``cwd``."""
+    exe = shutil.which(
+        "towerbench", path=os.pathsep.join([str(Path(sys.executable).parent), os.environ["PATH"]])
+    )
+    assert exe is not None, "the towerbench console script is not installed"
+    env = {**os.environ, "PYTHONPATH": str(plugin)}
+    env.pop("HYDRA_FULL_ERROR", None)
+    return subprocess.run([exe, *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def read_jsonl(path: Path) -> list[dict]:
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def keys(records: list[dict]) -> list[tuple]:
+    return [(r["planner"], r["region"], r["query"], r["run"], r["space"], r["seed"]) for r in records]
+
+
+def assert_one_line_error(proc: subprocess.CompletedProcess[str], needle: str) -> None:
+    assert proc.returncode != 0
+    assert "Traceback" not in proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip() and "leaked" not in ln]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("towerbench: error:") and needle in lines[0], lines[0]
+
+
+# --------------------------------------------------------------------------- the console script
+def test_console_script_end_to_end(tmp_path: Path, plugin_dir: Path) -> None:
+    cwd = tmp_path / "elsewhere"
+    cwd.mkdir()
+    out = tmp_path / "out"
+    args = [
+        "planner=toy_line",
+        "region=1",
+        "queries=[0,1,2]",
+        "runs=2",
+        "time_limit=2",
+        FACTORY,
+        f"hydra.run.dir={out}",
+    ]
+    proc = towerbench(["run", *args], cwd, plugin_dir)
+    assert proc.returncode == 0, proc.stderr
+    assert list(cwd.iterdir()) == []  # nothing in the working directory
+    records = read_jsonl(out / "results.jsonl")
+    for r in records:
+        jsonschema.validate(r, TRIAL_SCHEMA)
+    assert keys(records) == [("toy_line", 1, q, r, "task", 0) for q in (0, 1, 2) for r in (0, 1)]
+    by_q = {(r["query"], r["run"]): r for r in records}
+    assert by_q[0, 0]["success"] and by_q[0, 0]["cost_cm"] == pytest.approx(100 * 0.8 * 3**0.5)
+    assert by_q[1, 0]["success"] and by_q[1, 1]["success"] and by_q[1, 0]["iterations"] >= 1
+    assert by_q[1, 0]["trial_seed"] != by_q[1, 1]["trial_seed"]
+    assert by_q[1, 0]["ee_path"] != by_q[1, 1]["ee_path"]  # each run its own random stream
+    assert by_q[1, 0]["collision_checks"] > 0
+    assert [by_q[2, r]["status"] for r in (0, 1)] == ["invalid_start"] * 2
+    assert by_q[2, 0]["success"] is False and "toy box" in by_q[2, 0]["error"]
+    assert records[0]["versions"]["planner_distribution"] == "tb-toy-plugin 0.1"
+    assert records[0]["host"]["cores"] >= 1
+    assert (out / ".hydra" / "config.yaml").exists()
+    if importlib.util.find_spec("towerbench.bench.recording") is not None:
+        assert (
+            out / "trials.mcap"
+        ).stat().st_size > 0 and "recording stopped" not in proc.stdout + proc.stderr
+    # summary table: 4 valid trials, all solved; the invalid query counted apart
+    assert "SR (%)" in proc.stdout and "Cost (cm)" in proc.stdout
+    row = next(ln for ln in proc.stdout.splitlines() if ln.startswith("toy_line"))
+    assert row.split()[2:4] == ["4", "2"] and row.split()[-1] == "100.0"
+    assert (out / "summary.txt").read_text() in proc.stdout
+    # the OMPL log parses into a database with every run
+    db = tmp_path / "b.db"
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ompl.ompl_benchmark_statistics",
+            str(out / "ompl_benchmark.log"),
+            "-d",
+            str(db),
+        ],
+        check=True,
+        capture_output=True,
+    )
+    with sqlite3.connect(db) as con:
+        assert con.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 6
+        assert con.execute("SELECT SUM(solved) FROM runs").fetchone()[0] == 4
+
+
+def test_killed_sweep_resumes_without_redoing_trials(tmp_path: Path, plugin_dir: Path) -> None:
+    out = tmp_path / "out"
+    args = ["run", "planner=toy_line", "region=2", "queries=[0,1]", "runs=2", FACTORY, f"hydra.run.dir={out}"]
+    assert towerbench(args, tmp_path, plugin_dir).returncode == 0
+    results = out / "results.jsonl"
+    lines = results.read_text().splitlines(keepends=True)
+    assert len(lines) == 4
+    # a kill mid-write: one finished trial and half of the next line survive
+    results.write_text(lines[0] + lines[1][: len(lines[1]) // 2])
+    proc = towerbench(args, tmp_path, plugin_dir)
+    assert proc.returncode == 0, proc.stderr
+    after = results.read_text().splitlines(keepends=True)
+    assert len(after) == 4 and after[0] == lines[0]  # the finished trial was kept, not redone
+    assert sorted(keys(read_jsonl(results))) == sorted(set(keys(read_jsonl(results))))
+    assert (out / "results.rejected.jsonl").read_text() == lines[1][: len(lines[1]) // 2] + "\n"
+    # the rerun has new trials with the same seeds: identical random streams give identical paths
+    assert [json.loads(x)["ee_path"] for x in after[1:]] == [json.loads(x)["ee_path"] for x in lines[1:]]
+    # a third run has nothing left to do
+    towerbench(args, tmp_path, plugin_dir)
+    assert results.read_text().splitlines(keepends=True) == after
+
+
+def test_joblib_multirun_separate_output_dirs(tmp_path: Path, plugin_dir: Path) -> None:
+    sweep = tmp_path / "sweep"
+    proc = towerbench(
+        [
+            "run",
+            "-m",
+            "planner=toy_line",
+            "region=1,2",
+            "queries=[0]",
+            "runs=1",
+            FACTORY,
+            "hydra/launcher=joblib",
+            "hydra.launcher.n_jobs=2",
+            f"hydra.sweep.dir={sweep}",
+            "progress=false",
+        ],
+        tmp_path,
+        plugin_dir,
+    )
+    assert proc.returncode == 0, proc.stderr
+    files = sorted(sweep.glob("*/results.jsonl"))
+    assert [f.parent.name for f in files] == ["0_toy_line_region1", "1_toy_line_region2"]
+    assert [read_jsonl(f)[0]["region"] for f in files] == [1, 2]
+    assert all((f.parent / "ompl_benchmark.log").exists() for f in files)
+
+
+@pytest.mark.parametrize(
+    ("override", "needle"),
+    [("runs=abc", "runs=abc"), ("queries=[999]", "out of range")],
+)
+def test_console_script_bad_input(tmp_path: Path, plugin_dir: Path, override: str, needle: str) -> None:
+    out = tmp_path / "out"
+    proc = towerbench(
+        ["run", "planner=toy_line", "region=1", FACTORY, override, f"hydra.run.dir={out}"],
+        tmp_path,
+        plugin_dir,
+    )
+    assert_one_line_error(proc, needle)
+    assert not (out / "results.jsonl").exists()
+
+
+# --------------------------------------------------------------------------- in process
+@pytest.mark.parametrize(
+    ("override", "needle"),
+    [
+        ("planner=nope", "unknown planner 'nope'"),
+        ("region=7", "unknown region '7'"),
+        ("time_limit=-1", "time_limit must be > 0"),
+        ("max_iterations=0", "max_iterations"),
+        ("runs=abc", "could not be converted to Integer"),
+        ("queries=[999]", "out of range"),
+        ("space=polar", "space must be one of"),
+        ("queries=[0", "invalid config"),
+        ("planner.params.bogus=1", "not in struct"),
+        ("+planner.params.bogus=1", "unknown parameter"),
+        ("-m time_limit=1,-2", "time_limit must be > 0"),  # a sweep fails before any job runs
+    ],
+)
+def test_bad_input_is_one_line(
+    override: str, needle: str, in_process_plugin: Path, tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
+    from towerbench.cli import main
+
+    out = tmp_path / "out"
+    args = [
+        "run",
+        "planner=toy_line",
+        "region=1",
+        FACTORY,
+        *override.split(),
+        f"hydra.run.dir={out}",
+        f"hydra.sweep.dir={out}",
+    ]
+    assert main(args) == 2
+    err = capfd.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("towerbench: error:") and needle in lines[0], err
+    assert not (out / "results.jsonl").exists()
+
+
+def test_compose_api(in_process_plugin: Path) -> None:
+    from hydra import compose, initialize_config_module
+
+    from towerbench.bench.config import register_configs, validate
+
+    register_configs()
+    with initialize_config_module("towerbench.conf", version_base="1.3"):
+        default = compose("run")
+        assert default.planner.name == "bbirrt" and default.region.id == 2
+        assert (default.space, default.time_limit, default.runs, default.queries) == ("task", 5.0, 1, None)
+        cfg = compose(
+            "run",
+            overrides=[
+                "planner=toy_line",
+                'region="3"',
+                "space=joint",
+                "runs=3",
+                "queries=[0,2]",
+                "stop_at_first=true",
+                "max_iterations=50",
+            ],
+        )
+        spec = validate(cfg)
+        with pytest.raises(Exception, match="abc"):
+            compose("run", overrides=["runs=abc"])
+    assert (spec.planner, spec.region, spec.space, spec.runs, spec.queries) == (
+        "toy_line",
+        3,
+        "joint",
+        3,
+        (0, 2),
+    )
+    assert (spec.stop_at_first, spec.max_iterations, spec.planner_params) == (True, 50, {})
+
+
+def test_runner_in_process_seeds_crash_and_problem_factory(in_process_plugin: Path, tmp_path: Path) -> None:
+    import dataclasses
+
+    from towerbench.bench.config import validate
+    from towerbench.bench.runner import TrialRunner, trial_seed
+
+    base = {
+        "planner": {"name": "toy_line", "params": {}},
+        "region": {"id": 1},
+        "space": "task",
+        "time_limit": 1.0,
+        "runs": 2,
+        "seed": 7,
+        "queries": [1],
+        "margin": 0.005,
+        "progress": False,
+        "problem_factory": "tb_toy_plugin:toy_problems",
+    }
+    spec = validate(base)
+    made = []
+
+    def factory(s):  # the injectable problem factory: any callable RunSpec -> ProblemSource
+        import tb_toy_plugin
+
+        made.append(s)
+        return tb_toy_plugin.ToySource(s)
+
+    a = TrialRunner(spec, tmp_path / "a", problem_factory=factory).run()
+    b = TrialRunner(dataclasses.replace(spec, seed=7), tmp_path / "b", problem_factory=factory).run()
+    assert len(made) == 2 and [r["trial_seed"] for r in a] == [trial_seed(7, 1, 1, k)[0] for k in (0, 1)]
+    assert [r["ee_path"] for r in a] == [r["ee_path"] for r in b]  # same seeds, same streams
+    crash = TrialRunner(
+        dataclasses.replace(spec, planner="toy_crash"), tmp_path / "c", problem_factory=factory
+    )
+    recs = crash.run()
+    assert [r["status"] for r in recs] == ["crash", "crash"] and "boom" in recs[0]["error"]
+    assert [r["trial_seed"] for r in recs] == [
+        r["trial_seed"] for r in a
+    ]  # every planner sees the same seeds
+    assert trial_seed(7, 1, 1, 0)[0] != trial_seed(7, 2, 1, 0)[0] != trial_seed(8, 1, 1, 0)[0]

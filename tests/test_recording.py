@@ -1,0 +1,298 @@
+"""MCAP recorder tests on synthetic primitives, trees and paths (no world or planner needed)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from scipy.spatial.transform import Rotation
+
+from towerbench.bench import recording as rec
+from towerbench.planner import PlanResult, Status
+
+
+@dataclass(frozen=True)
+class Box:
+    name: str
+    kind: str
+    member: str
+    center: tuple[float, float, float]
+    quat_xyzw: tuple[float, float, float, float]
+    half_extents: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    name: str
+    kind: str
+    member: str
+    center: tuple[float, float, float]
+    quat_xyzw: tuple[float, float, float, float]
+    radius: float
+    length: float
+
+
+class JointProblem:
+    """A stand-in joint-space problem: the 'tool tip' is a fixed linear map of q."""
+
+    space = "joint"
+    dim = 6
+    _A = np.arange(18, dtype=float).reshape(3, 6) / 50.0
+
+    def ee_position(self, q: np.ndarray) -> np.ndarray:
+        return self._A @ np.asarray(q, float)
+
+    def to_joints_batch(self, xs: np.ndarray) -> np.ndarray:
+        return np.atleast_2d(np.asarray(xs, float)).copy()
+
+
+def primitives() -> list[Any]:
+    return [
+        Box("leg_0", "angle", "leg", (0.0, 0.0, 1.0), (0, 0, 0, 1), (0.02, 0.003, 1.0)),
+        Box("brace_3", "angle", "brace", (0.5, 0.0, 0.5), (0, 0.3826834, 0, 0.9238795), (0.4, 0.02, 0.003)),
+        Box("plate_1", "plate", "plate", (0.0, 0.1, 0.8), (0, 0, 0, 1), (0.05, 0.05, 0.004)),
+        Cylinder("bolt_7", "bolt", "leg", (0.01, 0.0, 0.9), (0.7071068, 0, 0, 0.7071068), 0.008, 0.03),
+    ]
+
+
+def base_pose() -> np.ndarray:
+    t = np.eye(4)
+    t[:3, :3] = Rotation.from_euler("z", 30, degrees=True).as_matrix()
+    t[:3, 3] = (0.3, -0.2, 1.1)
+    return t
+
+
+def tree(rng: np.random.Generator, n: int, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    nodes = rng.uniform(-1, 1, (n, dim))
+    parents = np.array([-1] + [int(rng.integers(0, i)) for i in range(1, n)])
+    return nodes, parents
+
+
+def task_result(rng: np.random.Generator) -> tuple[PlanResult, dict[str, Any]]:
+    rot = Rotation.from_euler("xyz", (10, 20, 30), degrees=True).as_matrix()
+    path = rng.uniform(-1, 1, (5, 3))
+    result = PlanResult(
+        True,
+        Status.EXACT,
+        path=path,
+        time_s=0.42,
+        first_solution_time_s=0.2,
+        iterations=120,
+        tree_sizes=[12, 9],
+        progress=[(0.2, 1.5), (0.4, 1.2)],
+        cost=1.2,
+        extra={
+            "trees": [tree(rng, 12, 3), tree(rng, 9, 3)],
+            "bas_probes": rng.uniform(-1, 1, (7, 3)),
+            "ellipsoid": {
+                "center": [0.1, 0.2, 0.3],
+                "rotation": rot,
+                "radii": [0.6, 0.25, 0.25],
+                "c_best": 1.2,
+                "c_min": 0.8,
+            },
+        },
+    )
+    metrics = {
+        "cost_cm": 120.0,
+        "min_manipulability": 0.004,
+        "joint_path": rng.uniform(-1, 1, (5, 6)).tolist(),
+        "ee_path": path.tolist(),
+        "min_clearance_m": float("nan"),  # must become null, not NaN (invalid JSON)
+    }
+    return result, metrics
+
+
+META = {"planner": "bbirrt", "region": 2, "query": 0, "run": 0, "seed": 1, "space": "task"}
+
+
+def write_three(r: rec.Recorder, rng: np.random.Generator) -> dict[str, Any]:
+    """Scene + a task-space success, a failure without diagnostics, a joint-space success."""
+    r.scene(primitives(), base_pose())
+    res1, met1 = task_result(rng)
+    r.trial(META, None, res1, met1)
+    r.trial({**META, "run": 1}, None, PlanResult(False, Status.TIMEOUT, time_s=5.0, iterations=900), None)
+    jt = [tree(rng, 6, 6)]
+    jpath = rng.uniform(-1, 1, (4, 6))
+    res3 = PlanResult(True, Status.EXACT, path=jpath, time_s=0.3, iterations=40, extra={"trees": jt})
+    r.trial({**META, "space": "joint", "run": 2}, JointProblem(), res3, None)
+    return {"res1": res1, "met1": met1, "jtree": jt[0], "jpath": jpath}
+
+
+def schemas_of(path: Path) -> dict[str, dict[str, Any]]:
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    return {s.name: json.loads(s.data) for s in summary.schemas.values()}
+
+
+def expected_counts(n_joint_states: int, trials: int = 3) -> Counter:
+    c = Counter({rec.TOPIC_TOWER: 1, rec.TOPIC_TF: 1, rec.TOPIC_JOINTS: n_joint_states})
+    for t in (rec.TOPIC_TREES, rec.TOPIC_PROBES, rec.TOPIC_ELLIPSOID, rec.TOPIC_PATH, rec.TOPIC_SUMMARY):
+        c[t] = trials
+    return c
+
+
+def test_round_trip_counts_schemas_and_geometry(tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    with rec.Recorder(path) as r:
+        data = write_three(r, np.random.default_rng(0))
+    msgs = list(rec.read_messages(path))
+    assert Counter(m[0] for m in msgs) == expected_counts(5 + 0 + 4)
+    schemas = schemas_of(path)
+    assert set(schemas) == set(rec.SCHEMAS)
+    for name, s in schemas.items():
+        jsonschema.Draft202012Validator.check_schema(s)
+        assert s == json.loads(json.dumps(rec.SCHEMAS[name]))
+    for topic, schema_name, _, payload in msgs:
+        assert schema_name == rec.TOPIC_SCHEMAS[topic]
+        jsonschema.validate(payload, schemas[schema_name])
+    by: dict[str, list[tuple[int, dict[str, Any]]]] = {}
+    for topic, _, t, payload in msgs:
+        by.setdefault(topic, []).append((t, payload))
+
+    tower = by[rec.TOPIC_TOWER][0][1]["entities"][0]
+    assert len(tower["cubes"]) == 3 and len(tower["cylinders"]) == 1
+    assert tower["cubes"][1]["size"] == pytest.approx({"x": 0.8, "y": 0.04, "z": 0.006})
+    assert tower["cubes"][1]["pose"]["orientation"]["y"] == pytest.approx(0.3826834)
+    assert tower["cylinders"][0]["size"] == pytest.approx({"x": 0.016, "y": 0.016, "z": 0.03})
+    tf = by[rec.TOPIC_TF][0][1]
+    q = [tf["rotation"][k] for k in "xyzw"]
+    assert np.allclose(Rotation.from_quat(q).as_matrix(), base_pose()[:3, :3])
+    assert [tf["translation"][k] for k in "xyz"] == pytest.approx([0.3, -0.2, 1.1])
+
+    # trial slots on the synthetic timeline
+    summaries = by[rec.TOPIC_SUMMARY]
+    assert [t for t, _ in summaries] == [(k + 1) * rec.TRIAL_PERIOD_NS for k in range(3)]
+    assert [s["trial"] for _, s in summaries] == [0, 1, 2]
+    assert summaries[0][1]["metrics"]["min_clearance_m"] is None
+    assert summaries[1][1]["status"] == "timeout" and summaries[1][1]["success"] is False
+    for t, _ in by[rec.TOPIC_JOINTS]:
+        assert rec.TRIAL_PERIOD_NS <= t < 4 * rec.TRIAL_PERIOD_NS
+
+    # trees: one LINE_LIST per tree, segment i = (parent, child) of every non-root node
+    trees0 = by[rec.TOPIC_TREES][0][1]["entities"][0]["lines"]
+    assert [ln["type"] for ln in trees0] == [rec.LINE_LIST, rec.LINE_LIST]
+    for line, (nodes, parents) in zip(trees0, data["res1"].extra["trees"], strict=True):
+        pts = np.array([[p["x"], p["y"], p["z"]] for p in line["points"]])
+        child = np.flatnonzero(parents >= 0)
+        assert np.allclose(pts[0::2], nodes[parents[child]]) and np.allclose(pts[1::2], nodes[child])
+    # joint-space tree: drawn at the problem's tool-tip positions
+    jl = by[rec.TOPIC_TREES][2][1]["entities"][0]["lines"][0]
+    nodes, parents = data["jtree"]
+    want = np.array([JointProblem().ee_position(nodes[i]) for i in range(1, len(nodes))])
+    assert np.allclose([[p["x"], p["y"], p["z"]] for p in jl["points"][1::2]], want)
+
+    probes = by[rec.TOPIC_PROBES][0][1]["entities"][0]["spheres"]
+    assert len(probes) == 7
+    ell = by[rec.TOPIC_ELLIPSOID][0][1]["entities"][0]["spheres"][0]
+    assert [ell["size"][k] for k in "xyz"] == pytest.approx([1.2, 0.5, 0.5])
+    qe = [ell["pose"]["orientation"][k] for k in "xyzw"]
+    assert np.allclose(Rotation.from_quat(qe).as_matrix(), data["res1"].extra["ellipsoid"]["rotation"])
+    path_line = by[rec.TOPIC_PATH][0][1]["entities"][0]["lines"][0]
+    assert path_line["type"] == rec.LINE_STRIP and len(path_line["points"]) == 5
+    # the failed trial deletes the previous trial's entities instead of leaving them on screen
+    for topic, eid in (
+        (rec.TOPIC_TREES, "trees"),
+        (rec.TOPIC_PATH, "path"),
+        (rec.TOPIC_ELLIPSOID, "ellipsoid"),
+    ):
+        upd = by[topic][1][1]
+        assert upd["entities"] == [] and upd["deletions"][0]["id"] == eid
+    js = by[rec.TOPIC_JOINTS]
+    assert js[0][1]["name"] == list(rec.DEFAULT_JOINT_NAMES)
+    assert js[0][1]["position"] == pytest.approx(data["met1"]["joint_path"][0])
+    assert js[-1][1]["position"] == pytest.approx(data["jpath"][-1])
+
+
+def test_crashed_file_is_recoverable(tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    r = rec.Recorder(path)
+    try:
+        rng = np.random.default_rng(1)
+        r.scene(primitives(), base_pose())
+        for k in range(2):
+            res, met = task_result(rng)
+            r.trial({**META, "run": k}, None, res, met)
+        crashed = tmp_path / "crashed.mcap"
+        shutil.copyfile(path, crashed)  # the state a killed process leaves: never finished
+        torn = tmp_path / "torn.mcap"
+        shutil.copyfile(path, torn)
+        with open(torn, "ab") as f:  # plus half a record written when the kill came
+            f.write(b"\x06" + (1000).to_bytes(8, "little") + b"\x00" * 40)
+    finally:
+        r.close()
+    with open(crashed, "rb") as f, pytest.raises(Exception):  # noqa: B017 - the seeking reader needs a footer
+        make_reader(f).get_summary()
+    for f in (crashed, torn):
+        msgs = list(rec.read_messages(f, recover=True))
+        counts = Counter(m[0] for m in msgs)
+        assert counts == expected_counts(10, trials=2)
+        assert [p["trial"] for t, _, _, p in msgs if t == rec.TOPIC_SUMMARY] == [0, 1]
+    # the finished file holds the same messages
+    assert len(list(rec.read_messages(path))) == len(list(rec.read_messages(crashed, recover=True)))
+
+
+def test_close_is_idempotent_and_final(tmp_path: Path) -> None:
+    path = tmp_path / "a.mcap"
+    r = rec.Recorder(path, compression="none")
+    r.scene(primitives(), None)  # no base pose: no /tf message
+    r.close()
+    r.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        r.trial(META, None, PlanResult(False, Status.TIMEOUT), None)
+    assert Counter(m[0] for m in rec.read_messages(path)) == Counter({rec.TOPIC_TOWER: 1})
+    with pytest.raises(ValueError, match="compression"):
+        rec.Recorder(tmp_path / "b.mcap", compression="brotli")
+
+
+def test_joint_space_points_need_a_problem(tmp_path: Path) -> None:
+    with rec.Recorder(tmp_path / "c.mcap") as r:
+        res = PlanResult(
+            True, Status.EXACT, path=np.zeros((2, 6)), extra={"trees": [tree(np.random.default_rng(0), 3, 6)]}
+        )
+        with pytest.raises(ValueError, match="need a problem"):
+            r.trial(META, None, res, None)
+
+
+def test_rotation_to_quat_round_trip() -> None:
+    rots = Rotation.random(200, random_state=np.random.default_rng(5))
+    mats = list(rots.as_matrix()) + [np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])]
+    for m in mats:
+        q = rec.rotation_to_quat_xyzw(m)
+        assert q[3] >= 0 and np.isclose(np.linalg.norm(q), 1.0)
+        assert np.allclose(Rotation.from_quat(q).as_matrix(), m, atol=1e-9)
+
+
+def test_runner_style_call_with_path_metrics_and_record_meta(tmp_path: Path) -> None:
+    from towerbench.metrics import PathMetrics
+
+    rng = np.random.default_rng(2)
+    res, met = task_result(rng)
+    pm = PathMetrics(
+        cost_cm=12.5,
+        joint_length_rad=1.0,
+        smoothness=0.2,
+        min_manipulability=0.003,
+        mean_manipulability=0.01,
+        min_clearance_m=0.02,
+        joint_path=met["joint_path"],
+        ee_path=met["ee_path"],
+    )
+    record = {**META, "joint_path": met["joint_path"], "ee_path": met["ee_path"], "status": "exact"}
+    path = tmp_path / "r.mcap"
+    with rec.Recorder(path) as r:
+        r.scene(primitives(), base_pose())
+        assert r.trial(record, None, res, pm) == 0
+    msgs = list(rec.read_messages(path))
+    summary = next(p for t, _, _, p in msgs if t == rec.TOPIC_SUMMARY)
+    assert summary["metrics"]["cost_cm"] == 12.5 and "joint_path" not in summary["metrics"]
+    assert "joint_path" not in summary["meta"] and summary["meta"]["planner"] == "bbirrt"
+    assert sum(t == rec.TOPIC_JOINTS for t, *_ in msgs) == len(met["joint_path"])

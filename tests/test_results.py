@@ -1,0 +1,123 @@
+"""The results store: per-trial append, schema validation, tail repair, merging, versions and host."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from towerbench.bench.results import (
+    REJECTED_NAME,
+    ResultsError,
+    ResultsWriter,
+    done_keys,
+    host_info,
+    read_results,
+    repair_tail,
+    trial_key,
+    validate_record,
+    versions,
+)
+
+
+def record(query: int = 0, run: int = 0, planner: str = "p", **kw: object) -> dict:
+    rec = {
+        "planner": planner,
+        "planner_params": {"step": 0.1},
+        "region": 2,
+        "query": query,
+        "space": "task",
+        "seed": 0,
+        "run": run,
+        "success": True,
+        "status": "exact",
+        "time_s": 0.5,
+        "first_solution_time_s": 0.2,
+        "cost_cm": 42.0,
+        "joint_length_rad": 1.0,
+        "smoothness": 0.3,
+        "min_manipulability": 0.01,
+        "mean_manipulability": 0.02,
+        "min_clearance_m": 0.004,
+        "collision_checks": 100,
+        "iterations": 10,
+        "joint_path": [[0.0] * 6, [0.1] * 6],
+        "ee_path": [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]],
+        "progress": [[0.2, 42.0]],
+        "versions": {},
+        "host": {},
+    }
+    rec.update(kw)
+    return rec
+
+
+def test_append_validates_and_writes_one_line_per_trial(tmp_path: Path) -> None:
+    path = tmp_path / "sub" / "results.jsonl"
+    with ResultsWriter(path) as w:
+        w.append(record(0))
+        # numpy values and NaN become plain JSON (NaN -> null)
+        clean = w.append(
+            record(1, cost_cm=np.float64(math.nan), iterations=np.int64(3), joint_path=np.zeros((2, 6)))
+        )
+        assert (
+            clean["cost_cm"] is None and clean["iterations"] == 3 and clean["joint_path"] == [[0.0] * 6] * 2
+        )
+        # the first line is on disk before the writer is closed (flushed per trial)
+        assert len(path.read_text().splitlines()) == 2
+        with pytest.raises(ResultsError, match="time_s"):
+            w.append(record(2, time_s=-1.0))
+        with pytest.raises(ResultsError, match="space"):
+            w.append(record(3, space="polar"))
+    lines = path.read_text().splitlines()
+    assert len(lines) == 2 and json.loads(lines[1])["cost_cm"] is None
+
+
+def test_missing_field_is_rejected() -> None:
+    rec = record()
+    del rec["collision_checks"]
+    with pytest.raises(ResultsError, match="collision_checks"):
+        validate_record(rec)
+
+
+def test_partial_last_line_is_moved_aside_not_lost(tmp_path: Path) -> None:
+    path = tmp_path / "results.jsonl"
+    good = json.dumps(record(0))
+    path.write_text(good + "\n" + good[:40])
+    assert repair_tail(path) == 1
+    assert path.read_text() == good + "\n"
+    assert (tmp_path / REJECTED_NAME).read_text() == good[:40] + "\n"
+    with ResultsWriter(path) as w:  # appending after a repair yields valid JSONL
+        w.append(record(1))
+    assert [r["query"] for r in read_results(path, validate=True)] == [0, 1]
+    # a file whose last line lacks only its newline keeps that record
+    path.write_text(good)
+    assert repair_tail(path) == 0 and path.read_text() == good + "\n"
+
+
+def test_read_and_merge_dedupes_by_key(tmp_path: Path) -> None:
+    for name, queries in (("a", [0, 1]), ("b", [1, 2])):
+        with ResultsWriter(tmp_path / name / "results.jsonl") as w:
+            for q in queries:
+                w.append(record(q, planner="p", cost_cm=float(10 * q + (name == "b"))))
+    merged = read_results(tmp_path)
+    assert [r["query"] for r in merged] == [0, 1, 2]
+    assert merged[1]["cost_cm"] == 10.0  # the first occurrence wins
+    assert done_keys(tmp_path / "a" / "results.jsonl") == {
+        ("p", 2, 0, 0, "task", 0),
+        ("p", 2, 1, 0, "task", 0),
+    }
+    assert done_keys(tmp_path / "missing.jsonl") == set()
+    assert trial_key(record(3, run=1)) == ("p", 2, 3, 1, "task", 0)
+
+
+def test_versions_and_host() -> None:
+    v = versions(("towerbench", "0.1.0"))
+    assert (
+        v["towerbench"] and v["numpy"] == np.__version__ and v["planner_distribution"] == "towerbench 0.1.0"
+    )
+    assert set(v) >= {"ompl", "pybullet", "hydra-core"}
+    h = host_info()
+    assert h["cores"] >= 1 and h["hostname"] and h["cpu"] and h["python"].count(".") == 2

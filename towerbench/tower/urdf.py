@@ -1,0 +1,87 @@
+"""Export tower primitives as one fixed-base URDF (one link per member / plate / bolt)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+from scipy.spatial.transform import Rotation
+
+from towerbench.tower.primitives import Box, Primitive
+
+BASE_LINK = "tower_base"
+
+_COLOURS = {
+    "leg": "0.62 0.64 0.66 1",
+    "strut": "0.62 0.64 0.66 1",
+    "brace": "0.62 0.64 0.66 1",
+    "plate": "0.40 0.42 0.45 1",
+    "bolt_head": "0.30 0.27 0.22 1",
+    "bolt_shank": "0.30 0.27 0.22 1",
+    "nut": "0.30 0.27 0.22 1",
+}
+
+
+def urdf_link_names(primitives: Sequence[Primitive]) -> list[str]:
+    """Link names in URDF order (owner ids in order of first appearance).
+
+    PyBullet link index ``j`` of the loaded body is ``urdf_link_names(prims)[j]`` (the base is -1); the
+    name is the owning member / plate / bolt id.
+    """
+    seen: dict[str, None] = {}
+    for p in primitives:
+        seen.setdefault(p.member, None)
+    return list(seen)
+
+
+def _geometry(p: Primitive) -> str:
+    if isinstance(p, Box):
+        x, y, z = (2.0 * h for h in p.half_extents)
+        return f'<box size="{x:.6f} {y:.6f} {z:.6f}"/>'
+    return f'<cylinder radius="{p.radius:.6f}" length="{p.length:.6f}"/>'
+
+
+def _origin(p: Primitive) -> str:
+    # URDF rpy = fixed-axis X, Y, Z rotations, i.e. scipy's extrinsic "xyz"
+    r, pi, y = Rotation.from_quat(p.quat_xyzw).as_euler("xyz")
+    cx, cy, cz = p.center
+    return f'<origin xyz="{cx:.6f} {cy:.6f} {cz:.6f}" rpy="{r:.9f} {pi:.9f} {y:.9f}"/>'
+
+
+def tower_urdf(primitives: Sequence[Primitive], name: str = "tower") -> str:
+    """URDF text: a geometry-less root link ``tower_base`` and one fixed-joint child link per owner id.
+
+    Each link holds a collision and a visual element per primitive (box / cylinder, world-frame origin,
+    since every joint is the identity). Link order is :func:`urdf_link_names`.
+    """
+    groups: dict[str, list[Primitive]] = {}
+    for p in primitives:
+        groups.setdefault(p.member, []).append(p)
+    lines = ['<?xml version="1.0"?>', f"<robot name={quoteattr(name)}>"]
+    for kind, rgba in _COLOURS.items():
+        lines.append(f'  <material name="{kind}"><color rgba="{rgba}"/></material>')
+    inertial = (
+        '    <inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>'
+    )
+    lines += [f'  <link name="{BASE_LINK}">', inertial, "  </link>"]
+    for owner, prims in groups.items():
+        lines.append(f"  <link name={quoteattr(owner)}>")
+        lines.append(inertial)
+        for p in prims:
+            geo, org = _geometry(p), _origin(p)
+            lines.append(f'    <visual>{org}<geometry>{geo}</geometry><material name="{p.kind}"/></visual>')
+            lines.append(f"    <collision>{org}<geometry>{geo}</geometry></collision>")
+        lines.append("  </link>")
+        lines.append(
+            f'  <joint name={quoteattr(owner + "_joint")} type="fixed"><parent link="{BASE_LINK}"/>'
+            f'<child link={quoteattr(owner)}/><origin xyz="0 0 0" rpy="0 0 0"/></joint>'
+        )
+    lines.append("</robot>")
+    return "\n".join(lines) + "\n"
+
+
+def write_tower_urdf(path: str | Path, primitives: Sequence[Primitive], name: str = "tower") -> list[str]:
+    """Write :func:`tower_urdf` to ``path``; returns the link names (PyBullet link index order)."""
+    Path(path).write_text(tower_urdf(primitives, name))
+    return urdf_link_names(primitives)
