@@ -27,4 +27,5 @@ hydra:
     dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}_${planner.name}_region${region.id}
   job:
+    name: towerbench_run   # Hydra's log file: <output dir>/towerbench_run.log
     chdir: false

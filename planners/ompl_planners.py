@@ -1,7 +1,8 @@
 """OMPL geometric planners (the ``ompl`` 2.0.1 PyPI wheel, nanobind bindings) as towerbench plugins.
 
-One base class, :class:`OMPLPlanner`, builds the OMPL problem from a :class:`~towerbench.problem_api.ProblemAPI`
-and maps the result back; each subclass only names the OMPL class and its parameters.
+One base class, :class:`OMPLPlanner`, builds the OMPL problem from a
+:class:`~towerbench.problem_api.ProblemAPI` and maps the result back; each subclass only names the OMPL
+class and its parameters.
 
 How the problem reaches OMPL:
 
@@ -196,22 +197,32 @@ class OMPLPlanner(Planner):
     #: Planner evaluates the termination condition from a second thread (no Python condition allowed).
     threaded_ptc: ClassVar[bool] = False
 
-    def _make_ompl_planner(self, si: ob.SpaceInformation) -> Any:
-        planner = getattr(og, self.ompl_class)(si)
+    def _converted_params(self) -> dict[str, Any]:
+        """Parameter values cast to the type of their default (raises before any OMPL object exists)."""
+        out: dict[str, Any] = {}
         for key, value in self.params.items():
             if value is None:
                 continue
             default = self.defaults[key]
             try:
                 if isinstance(default, bool):
+                    if not isinstance(value, (bool, int, np.bool_)):
+                        raise TypeError("expected a boolean")
                     value = bool(value)
                 elif isinstance(default, int):
                     value = int(value)
                 elif isinstance(default, float):
                     value = float(value)
-                getattr(planner, self.setters[key])(value)
-            except (TypeError, ValueError, RuntimeError) as err:
+            except (TypeError, ValueError) as err:
                 raise ConfigError(f"{type(self).__name__}: bad value {value!r} for {key!r}: {err}") from err
+            out[key] = value
+        return out
+
+    def _make_ompl_planner(self, si: ob.SpaceInformation, values: dict[str, Any]) -> Any:
+        # values are validated first: an AORRTC destroyed before setup() segfaults in this wheel
+        planner = getattr(og, self.ompl_class)(si)
+        for key, value in values.items():
+            getattr(planner, self.setters[key])(value)
         return planner
 
     def _termination(self, pdef: ob.ProblemDefinition, budget: Budget, monitor: _Monitor) -> Any:
@@ -223,8 +234,8 @@ class OMPLPlanner(Planner):
                 conds.append(ob.exactSolnPlannerTerminationCondition(pdef))
             if not conds:
                 raise ConfigError(
-                    f"{type(self).__name__}: OMPL's {self.ompl_class} cannot honour max_iterations from Python; "
-                    "give a time limit or stop_at_first"
+                    f"{type(self).__name__}: OMPL's {self.ompl_class} cannot honour max_iterations "
+                    "from Python; give a time limit or stop_at_first"
                 )
             if budget.max_iterations is not None:
                 log.warning("%s ignores max_iterations (threaded OMPL planner)", self.ompl_class)
@@ -243,6 +254,7 @@ class OMPLPlanner(Planner):
         progress: ProgressCallback | None,
     ) -> PlanResult:
         # seed before any OMPL object exists: spaces and planners may create samplers/RNGs
+        values = self._converted_params()
         seed = int(rng.integers(1, 2**31 - 1))
         seeded = seed_ompl(seed)
         t0 = time.perf_counter()
@@ -283,7 +295,7 @@ class OMPLPlanner(Planner):
             objective.setCostThreshold(ob.Cost(math.inf))
         pdef.setOptimizationObjective(objective)
 
-        planner = self._make_ompl_planner(si)
+        planner = self._make_ompl_planner(si, values)
         planner.setProblemDefinition(pdef)
         planner.setup()
         monitor = _Monitor(planner, pdef, budget, t0, guard, progress)
@@ -319,7 +331,8 @@ class OMPLPlanner(Planner):
 
         data = ob.PlannerData(si)
         planner.getPlannerData(data)
-        iterations = int(planner.numIterations()) if hasattr(planner, "numIterations") else monitor.evaluations
+        has_count = hasattr(planner, "numIterations")
+        iterations = int(planner.numIterations()) if has_count else monitor.evaluations
         return PlanResult(
             success=False,  # decided by Planner.solve after the dense re-check
             status=status,
@@ -348,7 +361,11 @@ class RRT(OMPLPlanner):
     name = "ompl_rrt"
     ompl_class = "RRT"
     defaults = {"range": 0.0, "goal_bias": 0.05, "intermediate_states": False}
-    setters = {"range": "setRange", "goal_bias": "setGoalBias", "intermediate_states": "setIntermediateStates"}
+    setters = {
+        "range": "setRange",
+        "goal_bias": "setGoalBias",
+        "intermediate_states": "setIntermediateStates",
+    }
 
 
 _RRTSTAR_COMMON_DEFAULTS: dict[str, Any] = {

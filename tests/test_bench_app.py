@@ -193,6 +193,7 @@ def test_console_script_end_to_end(tmp_path: Path, plugin_dir: Path) -> None:
         ).stat().st_size > 0 and "recording stopped" not in proc.stdout + proc.stderr
     # summary table: 4 valid trials, all solved; the invalid query counted apart
     assert "SR (%)" in proc.stdout and "Cost (cm)" in proc.stdout
+    assert "6/6" in proc.stderr  # the progress bar: trials done / total
     row = next(ln for ln in proc.stdout.splitlines() if ln.startswith("toy_line"))
     assert row.split()[2:4] == ["4", "2"] and row.split()[-1] == "100.0"
     assert (out / "summary.txt").read_text() in proc.stdout
@@ -392,3 +393,46 @@ def test_runner_in_process_seeds_crash_and_problem_factory(in_process_plugin: Pa
         r["trial_seed"] for r in a
     ]  # every planner sees the same seeds
     assert trial_seed(7, 1, 1, 0)[0] != trial_seed(7, 2, 1, 0)[0] != trial_seed(8, 1, 1, 0)[0]
+
+
+def _tower_ready() -> str | None:
+    """Why the real tower problems cannot run yet (None when they can)."""
+    try:
+        from towerbench.queries import load_queries
+        from towerbench.world import World
+
+        load_queries(2)
+        World(2).close()
+    except Exception as err:  # robot, tower or query assets still missing
+        return f"tower problems not available: {type(err).__name__}: {err}"
+    return None
+
+
+def test_real_tower_bbirrt_region2(tmp_path: Path, plugin_dir: Path) -> None:
+    """The project's main job (as CI runs it), on the real tower world with the real planner."""
+    reason = _tower_ready()
+    if reason:
+        pytest.skip(reason)
+    out = tmp_path / "out"
+    proc = towerbench(
+        [
+            "run",
+            "planner=bbirrt",
+            "region=2",
+            "runs=1",
+            "queries=[0]",
+            "time_limit=3",
+            "stop_at_first=true",
+            f"hydra.run.dir={out}",
+        ],
+        tmp_path,
+        plugin_dir,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    (rec,) = read_jsonl(out / "results.jsonl")
+    jsonschema.validate(rec, TRIAL_SCHEMA)
+    assert (rec["planner"], rec["region"], rec["query"], rec["space"]) == ("bbirrt", 2, 0, "task")
+    assert rec["collision_checks"] > 0 or rec["status"] in ("invalid_start", "invalid_goal")
+    if rec["success"]:
+        assert rec["cost_cm"] > 0 and len(rec["joint_path"][0]) == 6

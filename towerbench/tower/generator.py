@@ -300,7 +300,7 @@ class Bolt:
         spec = BOLT_SPECS[self.size]
         o, ax = np.asarray(self.origin), np.asarray(self.axis)
         d0, d1 = self.grip
-        shank_len = 0.5 * (d1 - d0)
+        shank_len = d1 - d0 + spec.nut_height + spec.protrusion
         return [
             cylinder_along(
                 f"{self.id}/head",

@@ -51,7 +51,8 @@ class Region:
         name: Short name.
         description: The paper's description.
         leg: Leg index the robot climbs.
-        s: Climb position: arc length (m) along the leg from its foot of the gripping point.
+        climb: Climb position ``s``: arc length (m) along the leg from its foot to the gripping point
+            (also available as :attr:`s`).
         shoulder: Arm shoulder position in the world (m).
         reach_radius: Radius (m) used to decide what is in reach.
         member_ids: Ids of the angle-steel members within reach (sorted).
@@ -65,7 +66,7 @@ class Region:
     name: str
     description: str
     leg: int
-    s: float
+    climb: float
     shoulder: tuple[float, float, float]
     reach_radius: float
     member_ids: frozenset[str]
@@ -73,6 +74,11 @@ class Region:
     bolt_ids: frozenset[str]
     expected_members: int
     expected_kinds: tuple[tuple[str, int], ...]
+
+    @property
+    def s(self) -> float:
+        """Alias of :attr:`climb`."""
+        return self.climb
 
 
 REGION_SPECS: tuple[RegionSpec, ...] = (

@@ -1,0 +1,30 @@
+# towerbench train: reinforcement learning on the tower env (needs the `rl` extra: stable-baselines3, torch).
+#   towerbench train algo=sac region=2 total_timesteps=100000
+#   towerbench train algo=td3 env=TowerArmGoal-v0 her=true out=runs/td3_her
+#   towerbench train algo=ppo control_mode=joint_delta n_steps=1024 +algo_kwargs.ent_coef=0.01
+# Writes model.zip, eval.json (held-out queries) and config.yaml into `out`.
+algo: sac                 # sac | td3 | ppo (stable-baselines3), CPU, one torch thread
+env: TowerArm-v0          # TowerArm-v0 | TowerArmGoal-v0 (Dict observation; HER with sac/td3)
+region: 2                 # 1 | 2 | 3
+control_mode: joint_velocity   # joint_velocity | joint_delta
+reward_type: null         # dense | sparse; null: the env's default (TowerArm dense, TowerArmGoal sparse)
+max_episode_steps: 200    # TimeLimit (steps of dt = 0.05 s)
+margin: 0.005             # collision margin to the tower (m)
+total_timesteps: 100000
+seed: 0                   # seeds torch, numpy and the envs (results still differ across torch versions)
+train_queries: train      # all | train | test: the split episodes are drawn from while training
+eval_queries: test        # the held-out split evaluated after training (one episode per query and repeat)
+eval_repeats: 1           # deterministic policy: repeats only differ where the env does
+her: true                 # HerReplayBuffer for TowerArmGoal-v0 with sac/td3
+n_sampled_goal: 4         # HER: relabeled goals per transition ("future" strategy)
+progress: true            # tqdm progress bar on stderr
+# common algorithm settings (null: stable-baselines3's default); anything else: +algo_kwargs.NAME=VALUE
+learning_rate: null
+batch_size: null
+gamma: null
+learning_starts: null     # sac/td3 (with HER at least two episodes by default)
+buffer_size: null         # sac/td3
+n_steps: null             # ppo rollout length
+net_arch: null            # e.g. [256,256]
+algo_kwargs: {}
+out: outputs/train/${algo}/region${region}/${now:%Y-%m-%d_%H-%M-%S}
