@@ -7,7 +7,6 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-
 from towerbench.envs.tower_arm import N_LINKS, TowerArmEnv
 
 

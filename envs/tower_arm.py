@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import os
 import sys
 import warnings
@@ -36,6 +37,8 @@ N_JOINTS = 6
 N_LINKS = len(rb.ARM_LINKS)
 #: Every ``HELD_OUT_EVERY``-th query (ids 3, 7, 11, …) is held out for evaluation (``queries="test"``).
 HELD_OUT_EVERY = 4
+#: Cap (m) of the self-collision distance used to certify motions free.
+SELF_DISTANCE_CAP = 0.1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -302,6 +305,7 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
             "clearances": np.clip(clear, -self.clearance_cap, self.clearance_cap),
             "manipulability": manip,
             "distance": float(np.linalg.norm(tip - self._goal)),
+            "self_distance": self._self_distance(q),
         }
 
     def _observation(self) -> Any:
@@ -363,28 +367,72 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         a = np.clip(a, -1.0, 1.0)
         q0 = self._q
         target = np.clip(q0 + a * self._step_scale, self._lower, self._upper)
-        q1, collision, n_checks = self._move(q0, target)
         d0 = self._state["distance"]
-        self._q = q1
-        self._state = self._measure(q1)
-        info = self._info(collision, n_checks)
+        state = self._move(q0, target)
+        self._q = state["q"]
+        self._state = state
+        info = self._info(state["collision"], state["n_checks"])
         reward = self._reward(d0, a, info)
         terminated = bool((self.terminate_on_success and info["is_success"])
-                          or (self.terminate_on_collision and collision))
+                          or (self.terminate_on_collision and info["collision"]))
         if self.render_mode == "human":
             self._render_human()
         return self._observation(), reward, terminated, False, info
 
-    def _move(self, q0: FloatArray, target: FloatArray) -> tuple[FloatArray, bool, int]:
-        """Check the joint-space motion q0→target; return where the arm ends, whether it hit, checks done."""
+    def _self_distance(self, q: FloatArray, cap: float = SELF_DISTANCE_CAP) -> float:
+        """Smallest distance (m) between the world's self-collision pairs (arm–arm, arm–platform), capped."""
+        w = self.world
+        w.set_joints(q)
+        c = w.client
+        best = cap
+        for a, b in w.self_pairs:
+            for p in c.getClosestPoints(w.robot_id, w.robot_id, best, linkIndexA=a, linkIndexB=b):
+                best = min(best, float(p[8]))
+        return best
+
+    def _free_sweep(self, tower_clearance: float, self_distance: float) -> float:
+        """How far (m) every arm point may move from a configuration with these distances and stay free.
+
+        Arm points move at most ``s`` against the fixed tower and platform, two arm links at most ``2 s``
+        towards each other.
+        """
+        return min(tower_clearance - self.world.margin, 0.5 * (self_distance - self.world.self_margin))
+
+    def _move(self, q0: FloatArray, target: FloatArray) -> dict[str, Any]:
+        """Check the joint-space motion q0→target; return the measured state where the arm ends.
+
+        The motion is checked as the planners check an edge: configurations at most 2.5 mm of arm motion
+        apart (:meth:`PlanningProblem.edge_joints`), each with :meth:`World.in_collision`. Both ends'
+        distances to the tower and between the self-collision pairs certify a stretch next to each end as
+        free (no arm point can cover the gap), so only the rest is checked configuration by configuration;
+        a collision stops the arm at the last free configuration.
+        """
         assert self._problem is not None
+        s0 = self._state
+        end = self._measure(target)
         qs = self._problem.edge_joints(q0, target, DEFAULT_MAX_SWEEP)
         assert qs is not None  # joint-space edges always exist
-        # in order from q0, so a hit leaves the arm at the last free configuration
-        for i in range(1, len(qs)):
+        total = float(self._problem.sweep(target - q0)[0])
+        n = len(qs) - 1
+        # sweep bound grows linearly along a joint-space segment: index i is at i/n of the total
+        free0 = self._free_sweep(float(s0["clearances"].min()), s0["self_distance"])
+        free1 = self._free_sweep(float(end["clearances"].min()), end["self_distance"])
+        if total <= 0:  # no motion: the target is the (free) start
+            first, last = 1, 0
+        else:
+            # configuration i lies i/n · total from q0: certified by q0 while that is < free0, by the
+            # target while (n - i)/n · total < free1
+            first = max(1, math.ceil(free0 / total * n))
+            last = min(n, n - math.ceil(free1 / total * n))
+        checks = 0
+        for i in range(first, last + 1):
+            checks += 1
             if self.world.in_collision(qs[i]):
-                return qs[i - 1].copy(), True, i
-        return target.copy(), False, len(qs) - 1
+                stop = self._measure(qs[i - 1])
+                stop.update(collision=True, n_checks=checks)
+                return stop
+        end.update(collision=False, n_checks=checks)
+        return end
 
     def _reward(self, d0: float, action: FloatArray, info: dict[str, Any]) -> float:
         w = self.weights
