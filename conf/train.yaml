@@ -3,9 +3,12 @@
 #   towerbench train algo=td3 env=TowerArmGoal-v0 her=true out=runs/td3_her
 #   towerbench train algo=ppo control_mode=joint_delta n_steps=1024 +algo_kwargs.ent_coef=0.01
 # Writes model.zip, eval.json (held-out queries) and config.yaml into `out`.
+defaults:
+  - region: "2"           # the benchmark's region group: region=1|2|3 (cfg.region.id)
+  - _self_
+
 algo: sac                 # sac | td3 | ppo (stable-baselines3), CPU, one torch thread
 env: TowerArm-v0          # TowerArm-v0 | TowerArmGoal-v0 (Dict observation; HER with sac/td3)
-region: 2                 # 1 | 2 | 3
 control_mode: joint_velocity   # joint_velocity | joint_delta
 reward_type: null         # dense | sparse; null: the env's default (TowerArm dense, TowerArmGoal sparse)
 max_episode_steps: 200    # TimeLimit (steps of dt = 0.05 s)
@@ -27,4 +30,4 @@ buffer_size: null         # sac/td3
 n_steps: null             # ppo rollout length
 net_arch: null            # e.g. [256,256]
 algo_kwargs: {}
-out: outputs/train/${algo}/region${region}/${now:%Y-%m-%d_%H-%M-%S}
+out: outputs/train/${algo}/region${region.id}/${now:%Y-%m-%d_%H-%M-%S}

@@ -15,7 +15,9 @@ def _flags(info: Any, key: str, shape: tuple[int, ...]) -> np.ndarray | float:
     if isinstance(info, Mapping):
         return float(bool(info.get(key, False)))
     items = np.asarray(info, dtype=object).ravel()
-    return np.array([float(bool(i.get(key, False))) if isinstance(i, Mapping) else 0.0 for i in items]).reshape(shape)
+    return np.array(
+        [float(bool(i.get(key, False))) if isinstance(i, Mapping) else 0.0 for i in items]
+    ).reshape(shape)
 
 
 class TowerArmGoalEnv(TowerArmEnv):
@@ -72,16 +74,25 @@ class TowerArmGoalEnv(TowerArmEnv):
         **kwargs: Any,
     ) -> None:
         super().__init__(
-            region=region, control_mode=control_mode, reward_type=reward_type, margin=margin,
-            render_mode=render_mode, queries=queries, terminate_on_success=terminate_on_success,
-            terminate_on_collision=terminate_on_collision, reward_weights=reward_weights, **kwargs,
+            region=region,
+            control_mode=control_mode,
+            reward_type=reward_type,
+            margin=margin,
+            render_mode=render_mode,
+            queries=queries,
+            terminate_on_success=terminate_on_success,
+            terminate_on_collision=terminate_on_collision,
+            reward_weights=reward_weights,
+            **kwargs,
         )
 
     def _make_observation_space(self) -> spaces.Space[Any]:
         cap = self.clearance_cap
         low = np.concatenate([self._lower, self._pos_low, np.full(N_LINKS, -cap), [0.0]])
         high = np.concatenate([self._upper, self._pos_high, np.full(N_LINKS, cap), [1.0]])
-        goal = spaces.Box(self._pos_low.astype(np.float32), self._pos_high.astype(np.float32), dtype=np.float32)
+        goal = spaces.Box(
+            self._pos_low.astype(np.float32), self._pos_high.astype(np.float32), dtype=np.float32
+        )
         return spaces.Dict(
             {
                 "observation": spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32),
@@ -106,7 +117,10 @@ class TowerArmGoalEnv(TowerArmEnv):
         return obs, reward, terminated, truncated, info
 
     def compute_reward(
-        self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Mapping[str, Any] | Sequence[Any] | None
+        self,
+        achieved_goal: np.ndarray,
+        desired_goal: np.ndarray,
+        info: Mapping[str, Any] | Sequence[Any] | None,
     ) -> np.ndarray | float:
         """Reward of achieving ``achieved_goal`` when ``desired_goal`` was asked (vectorized over rows).
 
@@ -118,7 +132,9 @@ class TowerArmGoalEnv(TowerArmEnv):
         Returns:
             A float for one goal pair, else an array of shape ``achieved_goal.shape[:-1]``.
         """
-        d = np.linalg.norm(np.asarray(achieved_goal, np.float64) - np.asarray(desired_goal, np.float64), axis=-1)
+        d = np.linalg.norm(
+            np.asarray(achieved_goal, np.float64) - np.asarray(desired_goal, np.float64), axis=-1
+        )
         collision = _flags(info, "collision", d.shape) if info is not None else 0.0
         if self.reward_type == "sparse":
             r = -(d > self.goal_tolerance).astype(np.float64) - collision

@@ -12,7 +12,6 @@ import logging
 import math
 import os
 import sys
-import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, SupportsFloat
@@ -79,7 +78,9 @@ def split_queries(queries: Sequence[Query], split: str) -> list[Query]:
     raise ConfigError(f"unknown query split {split!r}; choose 'all', 'train' or 'test'")
 
 
-def resolve_queries(region: int, queries: str | os.PathLike[str] | Sequence[int | Query] | None) -> list[Query]:
+def resolve_queries(
+    region: int, queries: str | os.PathLike[str] | Sequence[int | Query] | None
+) -> list[Query]:
     """The episode pool: the region's frozen set, a split of it, some of its indices, or given queries.
 
     Args:
@@ -102,17 +103,74 @@ def resolve_queries(region: int, queries: str | os.PathLike[str] | Sequence[int 
             frozen = load_queries(region)
             pool = []
             for k in items:
-                if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= int(k) < len(frozen):
-                    raise QueryError(f"query {k!r} is not an index into region {region}'s 0..{len(frozen) - 1}")
+                if (
+                    isinstance(k, bool)
+                    or not isinstance(k, (int, np.integer))
+                    or not 0 <= int(k) < len(frozen)
+                ):
+                    raise QueryError(
+                        f"query {k!r} is not an index into region {region}'s 0..{len(frozen) - 1}"
+                    )
                 pool.append(frozen[int(k)])
     if not pool:
         raise QueryError(f"no queries to run episodes on (region {region}, queries={queries!r})")
     return pool
 
 
+def _link_extent(name: str) -> float:
+    """Largest distance (m) of a point of link ``name``'s collision geometry from its frame origin."""
+    ext = 0.0
+    for prim in rb.LINK_GEOMETRY[name].primitives:
+        if isinstance(prim, rb.Box):
+            ext = max(ext, float(np.linalg.norm(prim.center) + np.linalg.norm(prim.half_extents)))
+        else:
+            ends = max(float(np.linalg.norm(prim.p0)), float(np.linalg.norm(prim.p1)))
+            ext = max(ext, ends + float(prim.radius))
+    return ext
+
+
+def link_sweep_radii(slack: float = 0.01) -> FloatArray:
+    """``R[k, j]``: bound on how far any point of arm link ``k`` (``ARM_LINKS``) is from joint axis ``j``.
+
+    Link frames are the MDH frames (``tool`` at the TCP); joint ``j`` turns about the z axis of frame
+    ``j + 1``, through its origin, so the bound is the chain length from that origin to the link's frame plus
+    the link geometry's extent. Joints after a link do not move it (``R = 0``). Over a joint step ``Δq``, no
+    point of link ``k`` moves more than ``(R @ |Δq|)[k]``.
+    """
+    seg = np.hypot(rb.MDH_A, rb.MDH_D)  # seg[m]: frame m -> frame m + 1
+    radii = np.zeros((N_LINKS, N_JOINTS))
+    for k, name in enumerate(rb.ARM_LINKS):
+        frame = min(k + 1, N_JOINTS)  # link1..link6 -> frames 1..6; tool -> frame 6 plus the tool
+        extra = rb.TOOL_LENGTH if name == "tool" else 0.0
+        for j in range(frame):
+            radii[k, j] = seg[j + 1 : frame].sum() + extra + _link_extent(name) + slack
+    return radii
+
+
+def pair_sweep_radii(link_radii: FloatArray, world: World) -> FloatArray:
+    """``P[p, j]``: how far joint ``j`` moves self-collision pair ``p``'s links relative to each other.
+
+    Joints before the lower link's frame move both links rigidly (no relative motion); the others move only
+    the higher link, by at most ``link_radii`` per radian. Platform links are fixed (frame 0).
+    """
+    frame_of = {link: min(k + 1, N_JOINTS) for k, link in enumerate(world.arm_links)}
+    arm_pos = {link: k for k, link in enumerate(world.arm_links)}
+    out = np.zeros((len(world.self_pairs), N_JOINTS))
+    for p, (a, b) in enumerate(world.self_pairs):
+        fa, fb = frame_of.get(a, 0), frame_of.get(b, 0)
+        lo, hi = (a, b) if fa <= fb else (b, a)
+        if hi not in arm_pos:  # two fixed links
+            continue
+        start = frame_of.get(lo, 0)
+        out[p, start:] = link_radii[arm_pos[hi], start:]
+    return out
+
+
 def _has_display() -> bool:
     """Whether a window can be opened (an interactive matplotlib backend and, on Linux, a display)."""
-    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
         return False
     import matplotlib
     from matplotlib import rcsetup
@@ -190,7 +248,7 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
     render_mode=None, max_episode_steps=200)`` and, passed to the constructor:
 
     * ``region``: region id or name (1, 2, 3);
-    * ``control_mode``: ``"joint_velocity"`` or ``"joint_delta"``; ``dt`` (s) and ``max_delta`` (rad) scale it;
+    * ``control_mode``: ``"joint_velocity"`` or ``"joint_delta"`` (scaled by ``dt`` or ``max_delta``);
     * ``reward_type``: ``"dense"`` or ``"sparse"``; ``reward_weights``: a mapping overriding
       :class:`RewardWeights` fields;
     * ``margin``: collision margin to the tower (m), as in the benchmark;
@@ -198,7 +256,8 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
     * ``goal_tolerance`` (m), ``clearance_cap`` (m), ``terminate_on_success``, ``terminate_on_collision``;
     * ``render_mode``: ``"rgb_array"`` returns an ``(height, width, 3)`` uint8 TinyRenderer image (no display
       needed; the goal is a red sphere); ``"human"`` shows the frames in a matplotlib window at every step.
-      Without a display ``"human"`` warns once and only keeps the latest frame in :attr:`last_frame`.
+      Without a display ``"human"`` logs a warning once and only keeps the latest frame in
+      :attr:`last_frame`.
 
     :meth:`planning_problem` returns the episode's :class:`towerbench.problem.PlanningProblem` over the same
     world, so a planner can solve what the agent faces.
@@ -232,9 +291,15 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         if reward_type not in REWARD_TYPES:
             raise ConfigError(f"unknown reward_type {reward_type!r}; choose one of {REWARD_TYPES}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ConfigError(f"unknown render_mode {render_mode!r}; choose one of {self.metadata['render_modes']}")
-        for name, value in (("dt", dt), ("max_delta", max_delta), ("goal_tolerance", goal_tolerance),
-                            ("clearance_cap", clearance_cap)):
+            raise ConfigError(
+                f"unknown render_mode {render_mode!r}; choose one of {self.metadata['render_modes']}"
+            )
+        for name, value in (
+            ("dt", dt),
+            ("max_delta", max_delta),
+            ("goal_tolerance", goal_tolerance),
+            ("clearance_cap", clearance_cap),
+        ):
             if not (np.isfinite(value) and value > 0):
                 raise ConfigError(f"{name} must be a positive finite number, got {value}")
         try:
@@ -270,6 +335,8 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         reach = arm_reach() + 0.01
         self._pos_low, self._pos_high = self._shoulder - reach, self._shoulder + reach
         self._rel_high = np.full(3, 2 * reach)
+        self._link_radii = link_sweep_radii()
+        self._pair_radii = pair_sweep_radii(self._link_radii, self.world)
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(N_JOINTS,), dtype=np.float32)
         self.observation_space = self._make_observation_space()
@@ -287,10 +354,12 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
     # ------------------------------------------------------------------ spaces
     def _make_observation_space(self) -> spaces.Space[Any]:
         cap = self.clearance_cap
-        low = np.concatenate([self._lower, self._pos_low, self._pos_low, -self._rel_high,
-                              np.full(N_LINKS, -cap), [0.0]])
-        high = np.concatenate([self._upper, self._pos_high, self._pos_high, self._rel_high,
-                               np.full(N_LINKS, cap), [1.0]])
+        low = np.concatenate(
+            [self._lower, self._pos_low, self._pos_low, -self._rel_high, np.full(N_LINKS, -cap), [0.0]]
+        )
+        high = np.concatenate(
+            [self._upper, self._pos_high, self._pos_high, self._rel_high, np.full(N_LINKS, cap), [1.0]]
+        )
         return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
     # ------------------------------------------------------------------ state → observation
@@ -305,7 +374,7 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
             "clearances": np.clip(clear, -self.clearance_cap, self.clearance_cap),
             "manipulability": manip,
             "distance": float(np.linalg.norm(tip - self._goal)),
-            "self_distance": self._self_distance(q),
+            "self_distances": self._self_distances(q),
         }
 
     def _observation(self) -> Any:
@@ -331,14 +400,22 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         }
 
     # ------------------------------------------------------------------ Gymnasium API
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
         """Start an episode at a query's start joints (random under the seed, or ``options["query"]``)."""
         super().reset(seed=seed)
         options = options or {}
         if "query" in options and options["query"] is not None:
             k = options["query"]
-            if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= int(k) < len(self.queries):
-                raise QueryError(f"options['query']={k!r} is not an index into this env's {len(self.queries)} queries")
+            if (
+                isinstance(k, bool)
+                or not isinstance(k, (int, np.integer))
+                or not 0 <= int(k) < len(self.queries)
+            ):
+                raise QueryError(
+                    f"options['query']={k!r} is not an index into this env's {len(self.queries)} queries"
+                )
             k = int(k)
         else:
             k = int(self.np_random.integers(len(self.queries)))
@@ -346,7 +423,9 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         problem = PlanningProblem(self.world, query, "joint")
         q0 = np.clip(problem.start, self._lower, self._upper)
         if self.world.in_collision(q0):
-            raise InvalidStateError("start", "collision", f"query {query.name or query.id} starts in collision")
+            raise InvalidStateError(
+                "start", "collision", f"query {query.name or query.id} starts in collision"
+            )
         self._query_index, self._query, self._problem = k, query, problem
         self._goal = np.asarray(query.goal_position, float).copy()
         self._q = q0
@@ -373,57 +452,63 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self._state = state
         info = self._info(state["collision"], state["n_checks"])
         reward = self._reward(d0, a, info)
-        terminated = bool((self.terminate_on_success and info["is_success"])
-                          or (self.terminate_on_collision and info["collision"]))
+        terminated = bool(
+            (self.terminate_on_success and info["is_success"])
+            or (self.terminate_on_collision and info["collision"])
+        )
         if self.render_mode == "human":
             self._render_human()
         return self._observation(), reward, terminated, False, info
 
-    def _self_distance(self, q: FloatArray, cap: float = SELF_DISTANCE_CAP) -> float:
-        """Smallest distance (m) between the world's self-collision pairs (arm–arm, arm–platform), capped."""
+    def _self_distances(self, q: FloatArray) -> FloatArray:
+        """Distance (m) of each of the world's self-collision pairs at ``q`` (capped)."""
         w = self.world
         w.set_joints(q)
         c = w.client
-        best = cap
-        for a, b in w.self_pairs:
-            for p in c.getClosestPoints(w.robot_id, w.robot_id, best, linkIndexA=a, linkIndexB=b):
-                best = min(best, float(p[8]))
-        return best
+        out = np.full(len(w.self_pairs), SELF_DISTANCE_CAP)
+        for k, (a, b) in enumerate(w.self_pairs):
+            pts = c.getClosestPoints(w.robot_id, w.robot_id, SELF_DISTANCE_CAP, linkIndexA=a, linkIndexB=b)
+            if pts:
+                out[k] = min(SELF_DISTANCE_CAP, min(float(p[8]) for p in pts))
+        return out
 
-    def _free_sweep(self, tower_clearance: float, self_distance: float) -> float:
-        """How far (m) every arm point may move from a configuration with these distances and stay free.
+    def _free_fraction(self, state: dict[str, Any], link_sweep: FloatArray, pair_sweep: FloatArray) -> float:
+        """Fraction of the motion (from ``state``'s end) that no arm point can cover to reach a contact.
 
-        Arm points move at most ``s`` against the fixed tower and platform, two arm links at most ``2 s``
-        towards each other.
+        Link ``k`` moves at most ``link_sweep[k]`` over the whole motion; against the fixed tower and platform
+        that must stay below its clearance minus the margin; a self-collision pair approaches at most by
+        ``pair_sweep`` (only the joints between its two links move them relative to each other).
         """
-        return min(tower_clearance - self.world.margin, 0.5 * (self_distance - self.world.self_margin))
+        w = self.world
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tower = np.where(link_sweep > 0, (state["clearances"] - w.margin) / link_sweep, np.inf)
+            pair = np.where(pair_sweep > 0, (state["self_distances"] - w.self_margin) / pair_sweep, np.inf)
+        frac = np.concatenate([tower, pair])
+        return float(frac.min()) if len(frac) else math.inf
 
     def _move(self, q0: FloatArray, target: FloatArray) -> dict[str, Any]:
         """Check the joint-space motion q0→target; return the measured state where the arm ends.
 
         The motion is checked as the planners check an edge: configurations at most 2.5 mm of arm motion
-        apart (:meth:`PlanningProblem.edge_joints`), each with :meth:`World.in_collision`. Both ends'
-        distances to the tower and between the self-collision pairs certify a stretch next to each end as
-        free (no arm point can cover the gap), so only the rest is checked configuration by configuration;
-        a collision stops the arm at the last free configuration.
+        apart (:meth:`PlanningProblem.edge_joints`), each with :meth:`World.in_collision`. The per-link
+        tower clearances and self-pair distances at both ends certify a stretch next to each end as free
+        (no point of the link can cover its gap: a conservative, continuous test), so only the rest is
+        checked configuration by configuration. A collision stops the arm at the last free configuration.
         """
         assert self._problem is not None
         s0 = self._state
         end = self._measure(target)
         qs = self._problem.edge_joints(q0, target, DEFAULT_MAX_SWEEP)
         assert qs is not None  # joint-space edges always exist
-        total = float(self._problem.sweep(target - q0)[0])
         n = len(qs) - 1
-        # sweep bound grows linearly along a joint-space segment: index i is at i/n of the total
-        free0 = self._free_sweep(float(s0["clearances"].min()), s0["self_distance"])
-        free1 = self._free_sweep(float(end["clearances"].min()), end["self_distance"])
-        if total <= 0:  # no motion: the target is the (free) start
+        dq = np.abs(target - q0)
+        link_sweep, pair_sweep = self._link_radii @ dq, self._pair_radii @ dq
+        if not link_sweep.any():  # no motion: the target is the (free) start
             first, last = 1, 0
         else:
-            # configuration i lies i/n · total from q0: certified by q0 while that is < free0, by the
-            # target while (n - i)/n · total < free1
-            first = max(1, math.ceil(free0 / total * n))
-            last = min(n, n - math.ceil(free1 / total * n))
+            # configuration i lies at fraction i/n of the motion (sweeps grow linearly in joint space)
+            first = max(1, math.ceil(self._free_fraction(s0, link_sweep, pair_sweep) * n))
+            last = min(n, n - math.ceil(self._free_fraction(end, link_sweep, pair_sweep) * n))
         checks = 0
         for i in range(first, last + 1):
             checks += 1
@@ -441,8 +526,11 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
             return success - collision
         sing = max(0.0, 1.0 - info["manipulability"] / w.singularity_threshold)
         return float(
-            w.progress * (d0 - info["distance"]) + w.success * success - w.collision * collision
-            - w.singularity * sing - w.action * float(np.mean(action**2))
+            w.progress * (d0 - info["distance"])
+            + w.success * success
+            - w.collision * collision
+            - w.singularity * sing
+            - w.action * float(np.mean(action**2))
         )
 
     # ------------------------------------------------------------------ planning
@@ -463,8 +551,9 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         if from_current:
             if space != "joint":
                 raise ConfigError("from_current=True needs space='joint'")
-            query = dataclasses.replace(query, start_joints=self._q.copy(),
-                                        start_position=self.world.ee_position(self._q))
+            query = dataclasses.replace(
+                query, start_joints=self._q.copy(), start_position=self.world.ee_position(self._q)
+            )
         return PlanningProblem(self.world, query, space)
 
     @property
@@ -506,11 +595,10 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self.last_frame = frame
         if self._viewer is None:
             if not _has_display():
-                warnings.warn(
+                # a logged warning, not warnings.warn: env checkers treat any Python warning as a failure
+                log.warning(
                     "render_mode='human' found no display; frames are not shown, only kept in "
-                    "env.unwrapped.last_frame (use render_mode='rgb_array' to record them)",
-                    UserWarning,
-                    stacklevel=3,
+                    "env.unwrapped.last_frame (use render_mode='rgb_array' to record them)"
                 )
                 self._viewer = False
             else:

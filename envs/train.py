@@ -1,4 +1,4 @@
-"""``towerbench train``: train a stable-baselines3 agent on a towerbench env and evaluate it on held-out queries.
+"""``towerbench train``: train a stable-baselines3 agent on a towerbench env, evaluate it on held-out queries.
 
 The configuration is ``conf/train.yaml`` composed with Hydra (``key=value`` overrides). torch and
 stable-baselines3 (the ``rl`` extra) are imported only here, inside :func:`train_main`, so the core and the
@@ -39,10 +39,12 @@ def compose_config(overrides: Sequence[str]) -> dict[str, Any]:
     from omegaconf.errors import OmegaConfBaseException
 
     try:
-        with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3", job_name="towerbench_train"):
+        with initialize_config_dir(
+            config_dir=str(conf_dir()), version_base="1.3", job_name="towerbench_train"
+        ):
             cfg = compose("train", overrides=list(overrides))
         out = OmegaConf.to_container(cfg, resolve=True)
-    except (HydraException, OmegaConfBaseException) as err:
+    except (HydraException, OmegaConfBaseException, ValueError) as err:
         raise ConfigError(f"bad train overrides {list(overrides)}: {err}") from err
     assert isinstance(out, dict)
     validate_config(out)
@@ -70,7 +72,7 @@ def validate_config(cfg: dict[str, Any]) -> None:
 
 def _env_kwargs(cfg: dict[str, Any], queries: str) -> dict[str, Any]:
     kw: dict[str, Any] = {
-        "region": cfg["region"],
+        "region": cfg["region"]["id"],
         "control_mode": cfg["control_mode"],
         "margin": float(cfg["margin"]),
         "queries": queries,
@@ -124,7 +126,8 @@ def build_model(cfg: dict[str, Any], env: Any) -> Any:
     if goal_env and algo in OFF_POLICY and cfg["her"]:
         kwargs.setdefault("replay_buffer_class", HerReplayBuffer)
         kwargs.setdefault(
-            "replay_buffer_kwargs", {"n_sampled_goal": int(cfg["n_sampled_goal"]), "goal_selection_strategy": "future"}
+            "replay_buffer_kwargs",
+            {"n_sampled_goal": int(cfg["n_sampled_goal"]), "goal_selection_strategy": "future"},
         )
         # HER samples only finished episodes: wait for two before learning
         kwargs.setdefault("learning_starts", 2 * int(cfg["max_episode_steps"]))
@@ -154,11 +157,18 @@ def evaluate(model: Any, cfg: dict[str, Any]) -> dict[str, Any]:
                     length += 1
                     collided |= bool(info["collision"])
                     done = terminated or truncated
-                episodes.append({
-                    "query": k, "query_id": int(pool[k].id), "repeat": rep, "return": ret, "length": length,
-                    "success": bool(info["is_success"]), "collision": collided,
-                    "final_distance": float(info["distance"]),
-                })
+                episodes.append(
+                    {
+                        "query": k,
+                        "query_id": int(pool[k].id),
+                        "repeat": rep,
+                        "return": ret,
+                        "length": length,
+                        "success": bool(info["is_success"]),
+                        "collision": collided,
+                        "final_distance": float(info["distance"]),
+                    }
+                )
     finally:
         env.close()
     returns = np.array([e["return"] for e in episodes])
@@ -197,7 +207,9 @@ def train(cfg: dict[str, Any]) -> dict[str, Any]:
     env_kwargs = _env_kwargs(cfg, cfg["train_queries"])
     max_steps = env_kwargs.pop("max_episode_steps")
     venv = make_vec_env(
-        lambda: gym.make(cfg["env"], max_episode_steps=max_steps, **env_kwargs), n_envs=1, seed=int(cfg["seed"])
+        lambda: gym.make(cfg["env"], max_episode_steps=max_steps, **env_kwargs),
+        n_envs=1,
+        seed=int(cfg["seed"]),
     )
     try:
         model = build_model(cfg, venv)
@@ -211,12 +223,19 @@ def train(cfg: dict[str, Any]) -> dict[str, Any]:
     t1 = time.perf_counter()
     result = evaluate(model, cfg)
     summary = {
-        "env": cfg["env"], "algo": cfg["algo"], "region": cfg["region"], "seed": int(cfg["seed"]),
-        "control_mode": cfg["control_mode"], "reward_type": cfg.get("reward_type"),
-        "total_timesteps": int(cfg["total_timesteps"]), "train_time_s": train_s,
+        "env": cfg["env"],
+        "algo": cfg["algo"],
+        "region": cfg["region"],
+        "seed": int(cfg["seed"]),
+        "control_mode": cfg["control_mode"],
+        "reward_type": cfg.get("reward_type"),
+        "total_timesteps": int(cfg["total_timesteps"]),
+        "train_time_s": train_s,
         "train_steps_per_s": int(cfg["total_timesteps"]) / max(train_s, 1e-9),
-        "eval_time_s": time.perf_counter() - t1, "eval_queries": cfg["eval_queries"],
-        "torch_version": torch.__version__, **result,
+        "eval_time_s": time.perf_counter() - t1,
+        "eval_queries": cfg["eval_queries"],
+        "torch_version": torch.__version__,
+        **result,
     }
     (out / "eval.json").write_text(json.dumps(summary, indent=1) + "\n")
     return summary
@@ -232,7 +251,12 @@ def train_main(argv: Sequence[str]) -> int:
     summary = train(cfg)
     log.info(
         "%s on %s region %s: success %.0f %% over %d held-out episodes, mean return %.2f; wrote %s",
-        cfg["algo"], cfg["env"], cfg["region"], 100 * summary["success_rate"], summary["n_episodes"],
-        summary["mean_return"], Path(cfg["out"]) / "model.zip",
+        cfg["algo"],
+        cfg["env"],
+        cfg["region"],
+        100 * summary["success_rate"],
+        summary["n_episodes"],
+        summary["mean_return"],
+        Path(cfg["out"]) / "model.zip",
     )
     return 0

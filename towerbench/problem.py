@@ -167,8 +167,9 @@ class PlanningProblem:
         ok = self._in_bounds(xs) & np.isfinite(xs).all(axis=1)
         qs = self.to_joints_batch(xs)
         ok &= ~np.isnan(qs).any(axis=1)
-        for i in np.flatnonzero(ok):
-            ok[i] = not self._world.in_collision(qs[i])
+        idx = np.flatnonzero(ok)
+        if len(idx):
+            ok[idx] = ~self._world.in_collision_batch(qs[idx])
         return ok
 
     def sweep(self, dq: FloatArray) -> FloatArray:
@@ -207,14 +208,14 @@ class PlanningProblem:
             t = np.concatenate(parts)
         return None
 
-    def _configs_free(self, qs: FloatArray) -> bool:
-        # check the middle first, then bisect outward: collisions are found early on average
-        n = len(qs)
-        order = _bisection_order(n)
+    def _configs_free(self, qs: FloatArray, chunk: int = 32) -> bool:
+        # ends first, then bisect inward, in batches: collisions are found early on average
+        order = np.asarray(_bisection_order(len(qs)))
         w = self._world
-        for i in order:
-            self.n_config_checks += 1
-            if w.in_collision(qs[i]):
+        for k in range(0, len(order), chunk):
+            idx = order[k : k + chunk]
+            self.n_config_checks += len(idx)
+            if w.in_collision_batch(qs[idx]).any():
                 return False
         return True
 
@@ -267,7 +268,7 @@ class PlanningProblem:
             return False, 0
         for i in range(len(path) - 1):
             qs = self.edge_joints(path[i], path[i + 1], self.max_sweep / 2)
-            if qs is None or any(self._world.in_collision(q) for q in qs):
+            if qs is None or self._world.in_collision_batch(qs).any():
                 return False, i
         return True, -1
 

@@ -97,13 +97,9 @@ def queries_hash(queries: list[dict[str, Any]]) -> str:
     return hashlib.sha256(blob).hexdigest()
 
 
-def _index_path() -> Path:
-    return asset_path("queries", "index.json")
-
-
-def query_file(region: int) -> Path:
-    """Path of the packaged query set of ``region``."""
-    return asset_path("queries", f"region{region}.json")
+def query_file(region: int, directory: Path | None = None) -> Path:
+    """Path of the packaged query set of ``region`` (or of the one in ``directory``)."""
+    return (Path(directory) if directory is not None else asset_path("queries")) / f"region{region}.json"
 
 
 def parse_query_set(doc: dict[str, Any], where: str) -> list[Query]:
@@ -113,16 +109,21 @@ def parse_query_set(doc: dict[str, Any], where: str) -> list[Query]:
     return [Query.from_dict(d, f"{where}[{i}]") for i, d in enumerate(doc["queries"])]
 
 
-def load_queries(region: int, verify: bool = True) -> list[Query]:
+def load_queries(region: int, verify: bool = True, directory: Path | None = None) -> list[Query]:
     """Load the frozen query set of ``region``, checking its content hash.
+
+    Args:
+        region: Region id.
+        verify: Check the content hash against ``index.json``.
+        directory: Read from this folder instead of the packaged ``assets/queries``.
 
     Raises:
         AssetError: The file is missing, unreadable or its hash does not match the index.
     """
-    path = query_file(region)
+    path = query_file(region, directory)
     try:
         doc = json.loads(path.read_text())
-        index = json.loads(_index_path().read_text())
+        index = json.loads((path.parent / "index.json").read_text())
     except (OSError, json.JSONDecodeError) as err:
         raise AssetError(f"query set of region {region} unreadable at {path}: {err}") from err
     if verify:

@@ -164,6 +164,7 @@ class World:
             self.member_of_link,
         )
         self._q = None
+        self._build_broadphase()
 
     @property
     def client(self) -> bullet_client.BulletClient:
@@ -184,9 +185,7 @@ class World:
     def set_joints(self, q: FloatArray) -> None:
         """Put the arm at joint vector ``q`` (no simulation step)."""
         q = np.asarray(q, float)
-        c = self._client
-        for j, v in zip(self.joint_indices, q):
-            c.resetJointState(self.robot_id, j, float(v))
+        self._client.resetJointStatesMultiDof(self.robot_id, self.joint_indices, [[float(v)] for v in q])
         self._q = q
 
     def tool_pose(self, q: FloatArray) -> FloatArray:
@@ -199,10 +198,123 @@ class World:
         return t[..., :3, 3] @ self.base_pose[:3, :3].T + self.base_pose[:3, 3]
 
     # ------------------------------------------------------------------ collision
+    def _build_broadphase(self) -> None:
+        """Static AABBs (tower links, platform links) and the arm's capsules for the numpy broadphase.
+
+        PyBullet's ``getClosestPoints`` between two multi-link bodies tests every link pair; a numpy
+        AABB prefilter (arm capsules from the kinematics module, padded by 1 cm) keeps the exact
+        narrow-phase calls to the pairs that can be within the margin. Pairs the prefilter drops are
+        at least 1 cm farther apart than the margin, so answers are unchanged.
+        """
+        c = self._client
+        n_tower = c.getNumJoints(self.tower_id)
+        self._tower_links = np.arange(n_tower)
+        aabbs = np.array([c.getAABB(self.tower_id, j) for j in self._tower_links]).reshape(-1, 2, 3)
+        self._tower_lo = aabbs[:, 0]
+        self._tower_hi = aabbs[:, 1]
+        static = {}
+        for name in rb.PLATFORM_LINKS:
+            if rb.LINK_GEOMETRY[name].primitives:
+                lo, hi = c.getAABB(self.robot_id, self.link_index[name])
+                static[self.link_index[name]] = (np.array(lo), np.array(hi))
+        # one index space for the self-pair test: arm links 0..6, then the static links
+        static_ids = list(static)
+        self._static_lo = np.array([static[k][0] for k in static_ids]).reshape(-1, 3)
+        self._static_hi = np.array([static[k][1] for k in static_ids]).reshape(-1, 3)
+        index = {link: k for k, link in enumerate(self.arm_links)}
+        index.update({link: len(self.arm_links) + k for k, link in enumerate(static_ids)})
+        self._pair_a = np.array([index[a] for a, _ in self.self_pairs], dtype=int)
+        self._pair_b = np.array([index[b] for _, b in self.self_pairs], dtype=int)
+        # capsules per arm link: (link slot, p0, p1, radius) in link frames
+        slots, p0, p1, rad = [], [], [], []
+        for k, name in enumerate(rb.ARM_LINKS):
+            for prim in rb.LINK_GEOMETRY[name].primitives:
+                if not isinstance(prim, rb.Capsule):
+                    raise TypeError(f"broadphase expects capsules on arm link {name}, got {type(prim).__name__}")
+                slots.append(k)
+                p0.append(prim.p0)
+                p1.append(prim.p1)
+                rad.append(prim.radius)
+        self._cap_slot = np.array(slots)
+        self._cap_p0 = np.c_[np.array(p0), np.ones(len(p0))]
+        self._cap_p1 = np.c_[np.array(p1), np.ones(len(p1))]
+        self._cap_r = np.array(rad)
+        self._pad = 0.01
+
+    def arm_aabbs(self, qs: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """World AABBs ``(n, 7, 3)`` lo/hi of the arm links (``ARM_LINKS`` order), padded by 1 cm."""
+        qs = np.atleast_2d(np.asarray(qs, float))
+        frames = rb.fk_frames(qs)  # (n, 7, 4, 4): frames 0..6; link k (1..6) is frame k
+        tool = rb.fk(qs)
+        link_frames = np.concatenate([frames[:, 1:], tool[:, None]], axis=1)  # (n, 7, 4, 4)
+        world = self.base_pose @ link_frames
+        f = world[:, self._cap_slot]  # (n, ncap, 4, 4)
+        a = np.einsum("nkij,kj->nki", f, self._cap_p0)[..., :3]
+        b = np.einsum("nkij,kj->nki", f, self._cap_p1)[..., :3]
+        r = (self._cap_r + self._pad)[None, :, None]
+        lo_c = np.minimum(a, b) - r
+        hi_c = np.maximum(a, b) + r
+        nl = len(rb.ARM_LINKS)
+        lo = np.full((len(qs), nl, 3), np.inf)
+        hi = np.full((len(qs), nl, 3), -np.inf)
+        for k in range(nl):
+            m = self._cap_slot == k
+            if m.any():
+                lo[:, k] = lo_c[:, m].min(axis=1)
+                hi[:, k] = hi_c[:, m].max(axis=1)
+        return lo, hi
+
+    def _candidate_masks(self, lo: FloatArray, hi: FloatArray) -> tuple[BoolArray, BoolArray]:
+        """Overlap masks of padded AABBs for a batch: tower ``(n, 7, T)`` and self pairs ``(n, P)``."""
+        m = self.margin
+        tower = np.all(lo[:, :, None] <= self._tower_hi[None, None] + m, axis=3) & np.all(
+            hi[:, :, None] >= self._tower_lo[None, None] - m, axis=3
+        )
+        n = len(lo)
+        s_lo = np.broadcast_to(self._static_lo, (n,) + self._static_lo.shape)
+        s_hi = np.broadcast_to(self._static_hi, (n,) + self._static_hi.shape)
+        all_lo = np.concatenate([lo, s_lo], axis=1)
+        all_hi = np.concatenate([hi, s_hi], axis=1)
+        pa, pb = self._pair_a, self._pair_b
+        sm = self.self_margin
+        selfp = np.all(all_lo[:, pa] <= all_hi[:, pb] + sm, axis=2) & np.all(
+            all_hi[:, pa] >= all_lo[:, pb] - sm, axis=2
+        )
+        return tower, selfp
+
     def in_collision(self, q: FloatArray) -> bool:
         """Whether the arm at ``q`` is within the margins of the tower, the platform or itself."""
+        return bool(self.in_collision_batch(np.asarray(q, float)[None])[0])
+
+    def in_collision_batch(self, qs: FloatArray) -> BoolArray:
+        """:meth:`in_collision` over the rows of ``qs`` (numpy broadphase, exact PyBullet narrow phase)."""
+        qs = np.atleast_2d(np.asarray(qs, float))
+        self.n_checks += len(qs)
+        lo, hi = self.arm_aabbs(qs)
+        tower_m, self_m = self._candidate_masks(lo, hi)
+        todo = np.flatnonzero(tower_m.any(axis=(1, 2)) | self_m.any(axis=1))
+        out = np.zeros(len(qs), dtype=bool)
+        c = self._client
+        rid, tid = self.robot_id, self.tower_id
+        for i in todo:
+            self.set_joints(qs[i])
+            hit = False
+            for p in np.flatnonzero(self_m[i]):
+                a, b = self.self_pairs[p]
+                if c.getClosestPoints(rid, rid, self.self_margin, linkIndexA=a, linkIndexB=b):
+                    hit = True
+                    break
+            if not hit:
+                for k, j in zip(*np.nonzero(tower_m[i])):
+                    if c.getClosestPoints(rid, tid, self.margin, linkIndexA=self.arm_links[k], linkIndexB=int(j)):
+                        hit = True
+                        break
+            out[i] = hit
+        return out
+
+    def in_collision_reference(self, q: FloatArray) -> bool:
+        """The same answer without the broadphase: every pair through PyBullet (slow; for tests)."""
         self.set_joints(q)
-        self.n_checks += 1
         c = self._client
         for a, b in self.self_pairs:
             if c.getClosestPoints(self.robot_id, self.robot_id, self.self_margin, linkIndexA=a, linkIndexB=b):
@@ -213,15 +325,7 @@ class World:
 
     @property
     def _arm_set(self) -> frozenset[int]:
-        s = getattr(self, "_arm_set_cache", None)
-        if s is None:
-            s = frozenset(self.arm_links)
-            self._arm_set_cache = s
-        return s
-
-    def in_collision_batch(self, qs: FloatArray) -> BoolArray:
-        """:meth:`in_collision` over the rows of ``qs``."""
-        return np.array([self.in_collision(q) for q in np.atleast_2d(qs)], dtype=bool)
+        return frozenset(self.arm_links)
 
     def link_clearances(self, q: FloatArray, max_distance: float = 0.5) -> FloatArray:
         """Signed distance (m) from each arm link (``ARM_LINKS`` order) to the tower, capped at ``max_distance``."""

@@ -1,0 +1,365 @@
+"""The Gymnasium environments: API checkers, determinism, vectorization, leaks, NaN actions, rendering."""
+
+from __future__ import annotations
+
+import gc
+import logging
+import resource
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from towerbench.envs.registration import register_envs, towerbench_env_ids
+from towerbench.envs.tower_arm import TowerArmEnv, link_sweep_radii
+
+import towerbench  # noqa: F401  (registers the envs)
+from towerbench import robot as rb
+from towerbench.problem import PlanningProblem
+from towerbench.queries import Query, load_queries
+from towerbench.world import World
+
+ENV_IDS = towerbench_env_ids()
+
+
+def _ik_queries(n: int = 4, seed: int = 0) -> list[Query]:
+    """Small collision-free queries around HOME_Q (start tool orientation, the start's IK branch)."""
+    rng = np.random.default_rng(seed)
+    out: list[Query] = []
+    with World(2) as w:
+        while len(out) < n:
+            q0 = np.clip(rb.HOME_Q + rng.uniform(-0.3, 0.3, 6), rb.JOINT_LOWER, rb.JOINT_UPPER)
+            q1 = np.clip(q0 + rng.uniform(-0.4, 0.4, 6), rb.JOINT_LOWER, rb.JOINT_UPPER)
+            if w.in_collision(q0) or w.in_collision(q1):
+                continue
+            t0 = w.tool_pose(q0)
+            k = len(out)
+            goal = w.ee_position(q1)
+            out.append(Query(k, f"t{k}", t0[:3, :3], int(rb.branch_of(q0)), t0[:3, 3], goal, q0, q1))
+    return out
+
+
+@pytest.fixture(scope="module")
+def queries() -> list[Query] | None:
+    """The frozen region-2 queries when they exist, else IK-built ones."""
+    try:
+        load_queries(2)
+        return None  # the env's default: the frozen set
+    except towerbench.errors.TowerbenchError:
+        return _ik_queries()
+
+
+def _make(env_id: str, queries: list[Query] | None, **kw: object) -> gym.Env:
+    return gym.make(env_id, **({} if queries is None else {"queries": queries}), **kw)
+
+
+def test_registered_lazily_and_idempotent() -> None:
+    assert {"TowerArm-v0", "TowerArmGoal-v0"} <= set(ENV_IDS)
+    assert register_envs() == []  # already registered on import
+    spec = gym.spec("TowerArm-v0")
+    assert spec.entry_point == "towerbench.envs.tower_arm:TowerArmEnv"
+    assert spec.max_episode_steps == 200
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_checkers_pass_without_warnings(env_id: str, queries: list[Query] | None) -> None:
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = _make(env_id, queries)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            check_env(env.unwrapped)
+            sb3_check_env(env.unwrapped, warn=True)
+        assert [str(w.message) for w in caught] == []
+    finally:
+        env.close()
+
+
+def test_spaces_and_observation_layout(queries: list[Query] | None) -> None:
+    env = _make("TowerArm-v0", queries)
+    try:
+        assert env.action_space == gym.spaces.Box(-1, 1, (6,), np.float32)
+        assert env.observation_space.shape == (23,) and env.observation_space.dtype == np.float32
+        obs, info = env.reset(seed=3, options={"query": 0})
+        u = env.unwrapped
+        q = u.joints
+        np.testing.assert_allclose(obs[0:6], q, atol=1e-6)
+        np.testing.assert_allclose(obs[6:9], u.world.ee_position(q), atol=1e-5)
+        np.testing.assert_allclose(obs[9:12], u.queries[0].goal_position, atol=1e-5)
+        np.testing.assert_allclose(obs[12:15], obs[9:12] - obs[6:9], atol=1e-5)
+        np.testing.assert_allclose(obs[15:22], np.minimum(u.world.link_clearances(q, 0.2), 0.2), atol=1e-6)
+        assert obs[22] == pytest.approx(rb.manipulability(q) / rb.C_MAX, rel=1e-5)
+        assert info["distance"] == pytest.approx(float(np.linalg.norm(obs[12:15])), abs=1e-5)
+        assert info["clearance"] == pytest.approx(float(obs[15:22].min()), abs=1e-6)
+    finally:
+        env.close()
+
+
+def _rollout(seed: int, queries: list[Query] | None, n: int = 50) -> tuple[np.ndarray, ...]:
+    env = _make("TowerArm-v0", queries)
+    try:
+        env.action_space.seed(seed)
+        obs, _ = env.reset(seed=seed)
+        all_obs, rewards, terms = [obs], [], []
+        for _ in range(n):
+            obs, r, term, trunc, _ = env.step(env.action_space.sample())
+            all_obs.append(obs)
+            rewards.append(r)
+            terms.append(term)
+            if term or trunc:
+                obs, _ = env.reset()
+                all_obs.append(obs)
+        return np.array(all_obs), np.array(rewards), np.array(terms)
+    finally:
+        env.close()
+
+
+def test_same_seed_same_rollout_different_seed_differs(queries: list[Query] | None) -> None:
+    a, b, c = _rollout(7, queries), _rollout(7, queries), _rollout(8, queries)
+    for x, y in zip(a, b, strict=True):
+        assert np.array_equal(x, y)
+    assert not (a[0].shape == c[0].shape and np.array_equal(a[0], c[0]))
+
+
+def test_reset_chooses_query_and_is_repeatable(queries: list[Query] | None) -> None:
+    env = _make("TowerArm-v0", queries)
+    try:
+        u = env.unwrapped
+        o1, _ = env.reset(seed=11)
+        o2, _ = env.reset(seed=11)
+        assert np.array_equal(o1, o2)
+        last = len(u.queries) - 1
+        obs, info = env.reset(options={"query": last})
+        assert info["query"] == last
+        np.testing.assert_allclose(obs[0:6], u.queries[last].start_joints, atol=1e-6)
+        with pytest.raises(towerbench.errors.QueryError):
+            env.reset(options={"query": last + 1})
+    finally:
+        env.close()
+
+
+def test_nan_action_rejected_state_unchanged(queries: list[Query] | None) -> None:
+    env = _make("TowerArm-v0", queries)
+    try:
+        obs, _ = env.reset(seed=0)
+        q = env.unwrapped.joints
+        for bad in ([np.nan] * 6, [0, 0, np.inf, 0, 0, 0]):
+            with pytest.raises(ValueError):
+                env.step(np.array(bad, np.float32))
+            assert np.array_equal(env.unwrapped.joints, q)
+        with pytest.raises(ValueError):
+            env.step(np.zeros(5, np.float32))
+        obs2, *_ = env.step(np.zeros(6, np.float32))  # still usable; zero action does not move the arm
+        assert np.array_equal(obs2[:6], obs[:6])
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("mode", ["joint_velocity", "joint_delta"])
+def test_action_scaling_and_joint_limits(mode: str, queries: list[Query] | None) -> None:
+    env = _make("TowerArm-v0", queries, control_mode=mode)
+    try:
+        env.reset(seed=0, options={"query": 0})
+        u = env.unwrapped
+        q0 = u.joints
+        a = np.array([0.5, 0, 0, 0, 0, -1.0], np.float32)
+        _, _, _, _, info = env.step(a)
+        scale = rb.VELOCITY_LIMITS * 0.05 if mode == "joint_velocity" else np.full(6, 0.05)
+        if not info["collision"]:
+            np.testing.assert_allclose(u.joints - q0, a * scale, atol=1e-6)
+        # a target beyond the limits is clipped: set q6 at its upper limit and push further
+        u._q = np.array(u._q)
+        u._q[5] = rb.JOINT_UPPER[5]
+        u._state = u._measure(u._q)
+        env.step(np.array([0, 0, 0, 0, 0, 1.0], np.float32))
+        assert u.joints[5] == pytest.approx(rb.JOINT_UPPER[5])
+    finally:
+        env.close()
+
+
+def test_collision_detected_and_arm_stops(queries: list[Query] | None) -> None:
+    """Drive joint 2 toward the tower until a collision: the arm stops at a free configuration."""
+    env = _make("TowerArm-v0", queries, max_episode_steps=400)
+    try:
+        env.reset(seed=0, options={"query": 0})
+        u = env.unwrapped
+        info: dict = {}
+        for sign in (1.0, -1.0):
+            env.reset(seed=0, options={"query": 0})
+            for _ in range(60):
+                _, r, term, trunc, info = env.step(np.array([0, sign, 0, 0, 0, 0], np.float32))
+                if term or trunc:
+                    break
+            if info.get("collision"):
+                break
+        assert info["collision"], "no direction of joint 2 reached the tower or the platform"
+        assert term and r < -4.0  # dense: collision penalty 5
+        assert not u.world.in_collision(u.joints)
+    finally:
+        env.close()
+
+
+def test_motion_check_matches_dense_edge_checks(queries: list[Query] | None) -> None:
+    """The certified-stretch shortcut never misses a collision that a full 2.5 mm edge check finds."""
+    env = _make("TowerArm-v0", queries)
+    rng = np.random.default_rng(5)
+    try:
+        u = env.unwrapped
+        mismatches = 0
+        hits = 0
+        for trial in range(40):
+            env.reset(seed=trial)
+            q0 = u.joints
+            target = np.clip(q0 + rng.uniform(-1, 1, 6) * u._step_scale * 3, rb.JOINT_LOWER, rb.JOINT_UPPER)
+            state = u._move(q0, target)
+            prob = PlanningProblem(u.world, u.queries[u._query_index], "joint")
+            full_free = all(not u.world.in_collision(q) for q in prob.edge_joints(q0, target)[1:])
+            hits += not full_free
+            mismatches += bool(state["collision"]) == full_free
+        assert mismatches == 0
+        assert hits > 0, "no trial collided: the comparison tested nothing"
+    finally:
+        env.close()
+
+
+def test_link_sweep_radii_bound_real_motion() -> None:
+    """Link frame origins never move more than the per-link bound over random joint steps."""
+    radii = link_sweep_radii(slack=0.0)
+    rng = np.random.default_rng(0)
+    q = rng.uniform(rb.JOINT_LOWER, rb.JOINT_UPPER, (200, 6))
+    dq = rng.uniform(-0.2, 0.2, (200, 6))
+    f0, f1 = rb.fk_frames(q), rb.fk_frames(q + dq)
+    moved = np.linalg.norm(f1[:, 1:, :3, 3] - f0[:, 1:, :3, 3], axis=-1)  # frames 1..6 = link1..link6
+    bound = np.abs(dq) @ radii[:6].T
+    assert (moved <= bound + 1e-9).all()
+
+
+def test_goal_env_compute_reward_vectorized(queries: list[Query] | None) -> None:
+    env = _make("TowerArmGoal-v0", queries)
+    try:
+        obs, _ = env.reset(seed=0)
+        assert set(obs) == {"observation", "achieved_goal", "desired_goal"}
+        obs, r, _, _, info = env.step(env.action_space.sample())
+        u = env.unwrapped
+        assert r == u.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
+        ag = np.stack([obs["achieved_goal"], obs["desired_goal"], obs["achieved_goal"]])
+        dg = np.stack([obs["desired_goal"]] * 3)
+        infos = np.array([{"collision": False}, {"collision": False}, {"collision": True}])
+        far = float(np.linalg.norm(ag[0].astype(float) - dg[0]) > 0.01)
+        np.testing.assert_array_equal(u.compute_reward(ag, dg, infos), [-far, 0.0, -far - 1.0])
+        assert u.compute_reward(ag[1], dg[1], {"collision": False}) == 0.0
+    finally:
+        env.close()
+
+
+def test_info_is_fresh_each_step(queries: list[Query] | None) -> None:
+    env = _make("TowerArm-v0", queries)
+    try:
+        obs0, info0 = env.reset(seed=0)
+        obs1, _, _, _, info1 = env.step(env.action_space.sample())
+        assert info0 is not info1 and info0["link_clearances"] is not info1["link_clearances"]
+        assert obs0 is not obs1 and not np.shares_memory(obs0, obs1)
+        assert set(info1) >= {"is_success", "collision", "clearance", "manipulability"}
+    finally:
+        env.close()
+
+
+def test_planning_problem_of_episode(queries: list[Query] | None) -> None:
+    env = _make("TowerArm-v0", queries)
+    try:
+        _, info = env.reset(seed=0, options={"query": 1})
+        u = env.unwrapped
+        prob = u.planning_problem("task")
+        assert prob.world is u.world
+        np.testing.assert_allclose(prob.goal, u.goal)
+        joint = u.planning_problem("joint")
+        np.testing.assert_allclose(joint.start, u.joints)
+        assert joint.is_valid(joint.start)
+    finally:
+        env.close()
+
+
+def test_vector_env_async(queries: list[Query] | None) -> None:
+    kw = {} if queries is None else {"queries": queries}
+    venv = gym.make_vec("TowerArm-v0", num_envs=2, vectorization_mode="async", **kw)
+    try:
+        obs, _ = venv.reset(seed=0)
+        assert obs.shape == (2, 23) and obs.dtype == np.float32
+        for _ in range(3):
+            obs, r, term, trunc, _ = venv.step(venv.action_space.sample())
+        assert r.shape == (2,) and np.isfinite(r).all()
+    finally:
+        venv.close()
+
+
+def test_rgb_array_render_and_human_fallback(
+    queries: list[Query] | None, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    env = _make("TowerArm-v0", queries, render_mode="rgb_array")
+    try:
+        env.reset(seed=0)
+        frame = env.render()
+        assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8 and frame.std() > 1.0
+    finally:
+        env.close()
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    env = _make("TowerArm-v0", queries, render_mode="human")
+    try:
+        with caplog.at_level(logging.WARNING, logger="towerbench.envs.tower_arm"):
+            env.reset(seed=0)
+            env.step(env.action_space.sample())
+        assert any("no display" in rec.message for rec in caplog.records)
+        assert env.unwrapped.last_frame.shape == (240, 320, 3)
+    finally:
+        env.close()
+
+
+def _open_clients(ids: list[int]) -> list[int]:
+    import pybullet
+
+    return [i for i in ids if pybullet.getConnectionInfo(physicsClientId=i)["isConnected"]]
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * resource.getpagesize() / 2**20
+
+
+def _create_close_cycles(n: int, queries: list[Query] | None) -> tuple[float, list[int]]:
+    ids: list[int] = []
+    env = _make("TowerArm-v0", queries)  # warm-up: imports, caches
+    env.reset(seed=0)
+    env.close()
+    gc.collect()
+    before = _rss_mb()
+    for i in range(n):
+        env = _make("TowerArm-v0", queries)
+        env.reset(seed=i)
+        env.step(env.action_space.sample())
+        ids.append(env.unwrapped.world.client._client)
+        env.close()
+    gc.collect()
+    return _rss_mb() - before, _open_clients(ids)
+
+
+def test_create_close_no_leak_short(queries: list[Query] | None) -> None:
+    growth, still_open = _create_close_cycles(20, queries)
+    assert still_open == []
+    assert growth < 30.0
+
+
+@pytest.mark.slow
+def test_create_close_200_cycles_memory_flat(queries: list[Query] | None) -> None:
+    growth, still_open = _create_close_cycles(200, queries)
+    assert still_open == []
+    assert growth < 50.0
+
+
+def test_bad_arguments_raise_config_errors(queries: list[Query] | None) -> None:
+    with pytest.raises(towerbench.errors.ConfigError):
+        TowerArmEnv(control_mode="torque", queries=queries)
+    with pytest.raises(towerbench.errors.ConfigError):
+        TowerArmEnv(reward_type="shaped", queries=queries)

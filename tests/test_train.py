@@ -1,0 +1,93 @@
+"""``towerbench train``: a short SB3 run through ``train_main`` writes a model and a held-out evaluation."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from towerbench.envs.train import compose_config, train_main  # noqa: E402
+
+from towerbench.errors import ConfigError  # noqa: E402
+from towerbench.queries import Query, save_queries  # noqa: E402
+
+
+def _ik_queries(n: int) -> list[Query]:
+    """Collision-free queries around HOME_Q built from IK (as in test_envs)."""
+    from towerbench import robot as rb
+    from towerbench.world import World
+
+    rng = np.random.default_rng(0)
+    out: list[Query] = []
+    with World(2) as w:
+        while len(out) < n:
+            q0 = np.clip(rb.HOME_Q + rng.uniform(-0.3, 0.3, 6), rb.JOINT_LOWER, rb.JOINT_UPPER)
+            q1 = np.clip(q0 + rng.uniform(-0.4, 0.4, 6), rb.JOINT_LOWER, rb.JOINT_UPPER)
+            if w.in_collision(q0) or w.in_collision(q1):
+                continue
+            t0 = w.tool_pose(q0)
+            k = len(out)
+            out.append(Query(k, f"t{k}", t0[:3, :3], int(rb.branch_of(q0)), t0[:3, 3], w.ee_position(q1), q0, q1))
+    return out
+
+
+def _query_file(tmp_path: Path) -> str:
+    """A query file: the frozen region-2 set when it exists, else queries built from IK."""
+    try:
+        from towerbench.queries import load_queries
+
+        qs: list[Query] = load_queries(2)
+    except Exception:
+        qs = _ik_queries(4)
+    return str(save_queries(2, qs, tmp_path / "queries"))
+
+
+def test_compose_rejects_bad_overrides() -> None:
+    with pytest.raises(ConfigError):
+        compose_config(["algo=dqn"])
+    with pytest.raises(ConfigError):
+        compose_config(["no_such_key=1"])
+    cfg = compose_config(["algo=td3", "region=1"])
+    assert cfg["algo"] == "td3" and cfg["region"]["id"] == 1 and "region1" in cfg["out"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("algo", "env", "steps"), [("sac", "TowerArm-v0", 2000), ("ppo", "TowerArm-v0", 2048)]
+)
+def test_train_main_writes_model_and_eval(tmp_path: Path, algo: str, env: str, steps: int) -> None:
+    from stable_baselines3 import PPO, SAC
+
+    qfile = _query_file(tmp_path)
+    out = tmp_path / "run"
+    rc = train_main([
+        f"algo={algo}", f"env={env}", f"total_timesteps={steps}", f"out={out}", "max_episode_steps=50",
+        f"train_queries={qfile}", f"eval_queries={qfile}", "progress=false", "seed=1",
+    ])
+    assert rc == 0
+    assert (out / "model.zip").is_file() and (out / "config.yaml").is_file()
+    ev = json.loads((out / "eval.json").read_text())
+    assert ev["algo"] == algo and ev["total_timesteps"] == steps
+    assert ev["n_episodes"] == len(ev["episodes"]) >= 1
+    assert 0.0 <= ev["success_rate"] <= 1.0
+    assert np.isfinite(ev["mean_return"])
+    assert all(1 <= e["length"] <= 50 for e in ev["episodes"])
+    model = {"sac": SAC, "ppo": PPO}[algo].load(out / "model.zip", device="cpu")
+    assert model.observation_space.shape == (23,)
+
+
+@pytest.mark.slow
+def test_train_goal_env_with_her(tmp_path: Path) -> None:
+    qfile = _query_file(tmp_path)
+    out = tmp_path / "her"
+    rc = train_main([
+        "algo=sac", "env=TowerArmGoal-v0", "total_timesteps=300", f"out={out}", "max_episode_steps=50",
+        f"train_queries={qfile}", f"eval_queries={qfile}", "progress=true",
+    ])
+    assert rc == 0
+    ev = json.loads((out / "eval.json").read_text())
+    assert ev["env"] == "TowerArmGoal-v0" and (out / "model.zip").is_file()
