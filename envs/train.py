@@ -38,14 +38,16 @@ def compose_config(overrides: Sequence[str]) -> dict[str, Any]:
     from omegaconf import OmegaConf
     from omegaconf.errors import OmegaConfBaseException
 
+    from towerbench.bench.app import quote_group_ints, user_error
+
     try:
         with initialize_config_dir(
             config_dir=str(conf_dir()), version_base="1.3", job_name="towerbench_train"
         ):
-            cfg = compose("train", overrides=list(overrides))
+            cfg = compose("train", overrides=quote_group_ints(overrides))
         out = OmegaConf.to_container(cfg, resolve=True)
     except (HydraException, OmegaConfBaseException, ValueError) as err:
-        raise ConfigError(f"bad train overrides {list(overrides)}: {err}") from err
+        raise user_error(err) from err
     assert isinstance(out, dict)
     validate_config(out)
     return out
@@ -225,7 +227,7 @@ def train(cfg: dict[str, Any]) -> dict[str, Any]:
     summary = {
         "env": cfg["env"],
         "algo": cfg["algo"],
-        "region": cfg["region"],
+        "region": cfg["region"]["id"],
         "seed": int(cfg["seed"]),
         "control_mode": cfg["control_mode"],
         "reward_type": cfg.get("reward_type"),
@@ -253,7 +255,7 @@ def train_main(argv: Sequence[str]) -> int:
         "%s on %s region %s: success %.0f %% over %d held-out episodes, mean return %.2f; wrote %s",
         cfg["algo"],
         cfg["env"],
-        cfg["region"],
+        cfg["region"]["id"],
         100 * summary["success_rate"],
         summary["n_episodes"],
         summary["mean_return"],

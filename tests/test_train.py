@@ -12,7 +12,7 @@ pytest.importorskip("stable_baselines3")
 
 from towerbench.envs.train import compose_config, train_main  # noqa: E402
 
-from towerbench.errors import ConfigError  # noqa: E402
+from towerbench.errors import ConfigError, TowerbenchError  # noqa: E402
 from towerbench.queries import Query, save_queries  # noqa: E402
 
 
@@ -31,7 +31,8 @@ def _ik_queries(n: int) -> list[Query]:
                 continue
             t0 = w.tool_pose(q0)
             k = len(out)
-            out.append(Query(k, f"t{k}", t0[:3, :3], int(rb.branch_of(q0)), t0[:3, 3], w.ee_position(q1), q0, q1))
+            goal = w.ee_position(q1)
+            out.append(Query(k, f"t{k}", t0[:3, :3], int(rb.branch_of(q0)), t0[:3, 3], goal, q0, q1))
     return out
 
 
@@ -51,6 +52,8 @@ def test_compose_rejects_bad_overrides() -> None:
         compose_config(["algo=dqn"])
     with pytest.raises(ConfigError):
         compose_config(["no_such_key=1"])
+    with pytest.raises(TowerbenchError):
+        compose_config(["region=9"])
     cfg = compose_config(["algo=td3", "region=1"])
     assert cfg["algo"] == "td3" and cfg["region"]["id"] == 1 and "region1" in cfg["out"]
 

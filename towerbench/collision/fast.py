@@ -424,7 +424,7 @@ class FastChecker:
         # workspace of the sphere centres: frame k's origin stays within reach[k] of the shoulder
         shoulder = np.array([0.0, 0.0, rb.MDH_D[0]])
         seg = np.hypot(rb.MDH_A, rb.MDH_D)
-        reach = np.concatenate([[0.0, 0.0], np.cumsum(seg[2:])])  # frames 1..6 -> index 1..6
+        reach = np.concatenate([[0.0, 0.0], np.cumsum(seg[1:])])  # index k: frame k (1..6)
         dist = reach[sp.frame] + np.linalg.norm(sp.centers, axis=1)
         half = float(dist.max()) + cell
         lo_corner = shoulder - half

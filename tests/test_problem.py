@@ -1,0 +1,123 @@
+"""The planning-problem API in both spaces, query sets and their hashes, typed errors."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from towerbench import robot as rb
+from towerbench.errors import AssetError, ConfigError, InvalidStateError, QueryError
+from towerbench.problem import PlanningProblem, make_problem
+from towerbench.problem_api import ProblemAPI
+from towerbench.queries import Query, load_queries, query_file
+from towerbench.world import World
+
+
+@pytest.fixture(scope="module")
+def world2():
+    w = World(2)
+    yield w
+    w.close()
+
+
+@pytest.mark.parametrize("region", [1, 2, 3])
+def test_query_sets_frozen_and_valid(region: int) -> None:
+    queries = load_queries(region)
+    assert len(queries) >= 20
+    blocked = sum(not q.straight_line_free for q in queries)
+    assert blocked > len(queries) / 2  # most need planning
+    with World(region) as w:
+        for q in queries[:6]:
+            prob = PlanningProblem(w, q, "task")
+            prob.validate()  # start and goal collision-free with IK on the branch
+            assert np.allclose(prob.to_joints(q.start_position), q.start_joints, atol=1e-9)
+            assert np.allclose(w.ee_position(q.goal_joints), q.goal_position, atol=1e-9)
+            assert prob.is_motion_valid(q.start_position, q.goal_position) == q.straight_line_free
+
+
+def test_corrupt_query_set_detected(tmp_path) -> None:
+    src = query_file(2).parent
+    for f in ("region2.json", "index.json"):
+        shutil.copy(src / f, tmp_path / f)
+    assert len(load_queries(2, directory=tmp_path)) >= 20
+    doc = json.loads((tmp_path / "region2.json").read_text())
+    doc["queries"][0]["start"]["position"][0] += 1e-6
+    (tmp_path / "region2.json").write_text(json.dumps(doc))
+    with pytest.raises(AssetError, match="corrupt"):
+        load_queries(2, directory=tmp_path)
+
+
+@pytest.mark.parametrize("space", ["task", "joint"])
+def test_problem_api_both_spaces(world2: World, space: str) -> None:
+    prob = make_problem(2, 0, space, world=world2)
+    assert isinstance(prob, ProblemAPI)
+    assert prob.dim == (3 if space == "task" else 6)
+    assert prob.lower.shape == prob.upper.shape == (prob.dim,)
+    assert prob.is_valid(prob.start) and prob.is_valid(prob.goal)
+    rng = np.random.default_rng(0)
+    xs = np.array([prob.sample(rng) for _ in range(200)])
+    assert np.all((xs >= prob.lower) & (xs <= prob.upper))
+    valid = prob.is_valid_batch(xs)
+    assert np.array_equal(valid, [prob.is_valid(x) for x in xs])
+    assert 0 < valid.mean() < 1
+    # kinematics round trip: the start's joints are the query's, the EE is the query's position
+    q0 = prob.to_joints(prob.start)
+    assert np.allclose(q0, prob.query.start_joints, atol=1e-9)
+    assert np.allclose(prob.ee_position(prob.start), prob.query.start_position, atol=1e-9)
+    assert prob.manipulability(q0) == pytest.approx(float(rb.manipulability(q0)))
+    assert 0 < prob.manipulability(q0) <= prob.manipulability_max
+    assert prob.distance(prob.start, prob.start) == 0.0
+    assert prob.is_motion_valid(prob.start, prob.start)
+    assert prob.clearance(prob.start) >= world2.margin
+    # counters move
+    before = prob.n_config_checks, prob.n_motion_checks
+    prob.is_motion_valid(prob.start, prob.goal)
+    assert prob.n_motion_checks == before[1] + 1 and prob.n_config_checks > before[0]
+
+
+def test_motion_steps_never_exceed_sweep(world2: World) -> None:
+    for space in ("task", "joint"):
+        prob = make_problem(2, 1, space, world=world2)
+        qs = prob.edge_joints(prob.start, prob.goal)
+        if qs is None:
+            continue
+        steps = prob.sweep(np.diff(qs, axis=0))
+        assert steps.max() <= prob.max_sweep + 1e-12
+        assert prob.max_sweep < 0.005  # finer than the thinnest (5 mm) flange
+
+
+def test_joint_and_task_problems_agree(world2: World) -> None:
+    t = make_problem(2, 2, "task", world=world2)
+    j = make_problem(2, 2, "joint", world=world2)
+    assert np.allclose(j.start, t.to_joints(t.start))
+    assert np.allclose(j.ee_position(j.goal), t.goal)
+
+
+def test_invalid_start_raises_typed(world2: World) -> None:
+    q = load_queries(2)[0]
+    leg = next(p for p in world2.primitives if p.kind == "leg")
+    inside = np.asarray(leg.center)
+    bad = Query(0, "bad", q.tool_rotation, q.branch, inside, q.goal_position, np.full(6, np.nan), q.goal_joints)
+    with pytest.raises(InvalidStateError) as err:
+        make_problem(2, bad, "task", world=world2)
+    assert err.value.which == "start" and err.value.status == "invalid_start"
+    far = Query(0, "far", q.tool_rotation, q.branch, q.start_position, q.goal_position + 5.0,
+                q.start_joints, np.full(6, np.nan))
+    with pytest.raises(InvalidStateError, match="goal"):
+        make_problem(2, far, "task", world=world2)
+    beyond = Query(0, "lim", q.tool_rotation, q.branch, q.start_position, q.goal_position,
+                   np.asarray(rb.JOINT_UPPER) + 0.1, q.goal_joints)
+    with pytest.raises(InvalidStateError, match="joint_limits"):
+        make_problem(2, beyond, "joint", world=world2)
+
+
+def test_bad_query_index_and_space(world2: World) -> None:
+    with pytest.raises(QueryError, match="out of range"):
+        make_problem(2, 999, world=world2)
+    with pytest.raises(ConfigError):
+        make_problem(2, 0, "cartesian", world=world2)
+    with pytest.raises(QueryError):
+        Query.from_dict({"branch": 1, "start": {}, "goal": {}}, "q")
