@@ -158,5 +158,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def _swallow_exit_banner() -> None:
+    """PyBullet's C runtime prints its build time to stdout at process exit: keep CLI output clean."""
+    import os
+
+    try:
+        sys.stdout.flush()
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+    except (OSError, ValueError):
+        pass
+
+
+def console_main() -> int:
+    """The console-script entry point: :func:`main`, then a clean stdout at exit."""
+    try:
+        return main()
+    finally:
+        _swallow_exit_banner()
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(console_main())

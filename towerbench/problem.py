@@ -231,7 +231,7 @@ class PlanningProblem:
     def is_motion_valid_batch(self, a: FloatArray, b: FloatArray) -> BoolArray:
         a = np.atleast_2d(a)
         b = np.atleast_2d(b)
-        return np.array([self.is_motion_valid(x, y) for x, y in zip(a, b)], dtype=bool)
+        return np.array([self.is_motion_valid(x, y) for x, y in zip(a, b, strict=False)], dtype=bool)
 
     def distance(self, a: State, b: State) -> float:
         return float(np.linalg.norm(np.asarray(a, float) - np.asarray(b, float)))

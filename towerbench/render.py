@@ -32,7 +32,9 @@ def camera_image(
     return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[..., :3]
 
 
-def add_marker(world: World, position: FloatArray, rgba: tuple[float, float, float, float], radius: float = 0.02) -> int:
+def add_marker(
+    world: World, position: FloatArray, rgba: tuple[float, float, float, float], radius: float = 0.02
+) -> int:
     """A visual-only sphere (no collision) at ``position``; returns its body id."""
     c = world.client
     vis = c.createVisualShape(pybullet.GEOM_SPHERE, radius=radius, rgbaColor=list(rgba))
@@ -59,7 +61,7 @@ def render_region(
             world.set_joints(joints)
             images.append(camera_image(world, target, width=width, height=height))
         fig, axes = plt.subplots(1, 2, figsize=(2 * width / 100, height / 100 + 0.5), dpi=100)
-        for ax, img, title in zip(axes, images, ("start", "goal")):
+        for ax, img, title in zip(axes, images, ("start", "goal"), strict=False):
             ax.imshow(img)
             ax.set_title(f"region {world.region.id} ({world.region.name}) – query {query} {title}")
             ax.axis("off")

@@ -98,7 +98,7 @@ class ToyProblem:
         return bool(self._free(pts).all())
 
     def is_motion_valid_batch(self, a: FloatArray, b: FloatArray) -> BoolArray:
-        return np.array([self.is_motion_valid(x, y) for x, y in zip(np.atleast_2d(a), np.atleast_2d(b))])
+        return np.array([self.is_motion_valid(x, y) for x, y in zip(np.atleast_2d(a), np.atleast_2d(b), strict=False)])
 
     def distance(self, a: State, b: State) -> float:
         return float(np.linalg.norm(np.asarray(a) - np.asarray(b)))

@@ -17,37 +17,21 @@ import contextlib
 import os
 import tempfile
 import weakref
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pybullet
-from pybullet_utils import bullet_client
+
+from towerbench._quiet import quiet_stdout
+
+with quiet_stdout():  # pybullet prints its build time on import
+    import pybullet
+    from pybullet_utils import bullet_client
 
 from towerbench import robot as rb
 from towerbench import tower as tw
 from towerbench.errors import ConfigError
 from towerbench.types import BoolArray, FloatArray
-
-
-@contextlib.contextmanager
-def quiet_stdout() -> Iterator[None]:
-    """Silence C-level stdout (PyBullet prints on connect and load) for the enclosed block."""
-    try:
-        fd = os.dup(1)
-    except OSError:  # no usable stdout: nothing to silence
-        yield
-        return
-    try:
-        with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 1)
-            try:
-                yield
-            finally:
-                os.dup2(fd, 1)
-    finally:
-        os.close(fd)
 
 
 def pose_matrix(pos: FloatArray, quat_xyzw: FloatArray) -> FloatArray:
@@ -131,7 +115,8 @@ class World:
         if robot_urdf is None:
             robot_urdf = tmp / "robot.urdf"
             Path(robot_urdf).write_text(rb.robot_urdf(climb=self.climb, lead_screw=0.0))
-        self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        with quiet_stdout():
+            self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         self._finalizer = weakref.finalize(self, _disconnect, self._client, self._tmp)
         self._load(Path(tower_urdf), Path(robot_urdf))
         self.n_checks = 0
@@ -146,8 +131,9 @@ class World:
             self.robot_id = c.loadURDF(
                 str(robot_path), basePosition=mpos.tolist(), baseOrientation=mquat.tolist(), useFixedBase=True
             )
-        links = {c.getJointInfo(self.robot_id, j)[12].decode(): j for j in range(c.getNumJoints(self.robot_id))}
-        joints = {c.getJointInfo(self.robot_id, j)[1].decode(): j for j in range(c.getNumJoints(self.robot_id))}
+        infos = [c.getJointInfo(self.robot_id, j) for j in range(c.getNumJoints(self.robot_id))]
+        links = {info[12].decode(): j for j, info in enumerate(infos)}
+        joints = {info[1].decode(): j for j, info in enumerate(infos)}
         self.joint_indices = [joints[n] for n in rb.JOINT_NAMES]
         self.link_index = links
         self.arm_links = [links[n] for n in rb.ARM_LINKS]
@@ -230,7 +216,7 @@ class World:
         for k, name in enumerate(rb.ARM_LINKS):
             for prim in rb.LINK_GEOMETRY[name].primitives:
                 if not isinstance(prim, rb.Capsule):
-                    raise TypeError(f"broadphase expects capsules on arm link {name}, got {type(prim).__name__}")
+                    raise TypeError(f"broadphase expects capsules on arm link {name}, not {type(prim).__name__}")
                 slots.append(k)
                 p0.append(prim.p0)
                 p1.append(prim.p1)
@@ -305,8 +291,9 @@ class World:
                     hit = True
                     break
             if not hit:
-                for k, j in zip(*np.nonzero(tower_m[i])):
-                    if c.getClosestPoints(rid, tid, self.margin, linkIndexA=self.arm_links[k], linkIndexB=int(j)):
+                for k, j in zip(*np.nonzero(tower_m[i]), strict=True):
+                    link = self.arm_links[k]
+                    if c.getClosestPoints(rid, tid, self.margin, linkIndexA=link, linkIndexB=int(j)):
                         hit = True
                         break
             out[i] = hit
@@ -328,7 +315,7 @@ class World:
         return frozenset(self.arm_links)
 
     def link_clearances(self, q: FloatArray, max_distance: float = 0.5) -> FloatArray:
-        """Signed distance (m) from each arm link (``ARM_LINKS`` order) to the tower, capped at ``max_distance``."""
+        """Signed distance (m) from each arm link (``ARM_LINKS`` order) to the tower, capped."""
         self.set_joints(q)
         c = self._client
         out = np.full(len(self.arm_links), max_distance)

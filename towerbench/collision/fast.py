@@ -74,7 +74,7 @@ def scene_data(world: SceneLike) -> SceneData:
 
 
 # ------------------------------------------------------------------------------------------ numba kernels
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sdf(j: int, kind: np.ndarray, rot: np.ndarray, ctr: np.ndarray, par: np.ndarray,
          px: float, py: float, pz: float) -> float:
     """Exact signed distance from a point to primitive ``j`` (box or z-axis cylinder)."""
@@ -99,7 +99,7 @@ def _sdf(j: int, kind: np.ndarray, rot: np.ndarray, ctr: np.ndarray, par: np.nda
     return math.sqrt(orr * orr + oz * oz) + min(max(qr, qz), 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _fk(q: np.ndarray, mdh: np.ndarray, rr: np.ndarray, oo: np.ndarray) -> None:
     """MDH frames 0..6 (rotation ``rr[i]``, origin ``oo[i]``) in the base frame; ``mdh`` rows ca, sa, a, d, off."""
     for i in range(3):
@@ -128,7 +128,7 @@ def _fk(q: np.ndarray, mdh: np.ndarray, rr: np.ndarray, oo: np.ndarray) -> None:
             oo[i + 1, r] = p0 * t03 + p1 * t13 + p2 * t23 + oo[i, r]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sphere_world(q, mdh, sc, sf, rr, oo, out) -> None:  # noqa: ANN001
     _fk(q, mdh, rr, oo)
     for i in range(sc.shape[0]):
@@ -137,9 +137,9 @@ def _sphere_world(q, mdh, sc, sf, rr, oo, out) -> None:  # noqa: ANN001
             out[i, r] = rr[f, r, 0] * sc[i, 0] + rr[f, r, 1] * sc[i, 1] + rr[f, r, 2] * sc[i, 2] + oo[f, r]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _grid_hit(px, py, pz, rad, margin, kind, rot, ctr, par, gmeta, gdims, gstart, gitems,  # noqa: ANN001
-              allowed, lk) -> bool:
+              gbits, allowed, lk) -> bool:
     """Whether the sphere at ``p`` comes within ``margin`` of a primitive listed in its grid cell."""
     ix = int(math.floor((px - gmeta[0]) * gmeta[3]))
     iy = int(math.floor((py - gmeta[1]) * gmeta[3]))
@@ -151,6 +151,9 @@ def _grid_hit(px, py, pz, rad, margin, kind, rot, ctr, par, gmeta, gdims, gstart
                 return True
         return False
     cell = (ix * gdims[1] + iy) * gdims[2] + iz
+    # a packed occupancy bitset (a few kB, cache resident) answers the common empty-cell case
+    if (gbits[cell >> 3] >> (cell & 7)) & 1 == 0:
+        return False
     for t in range(gstart[cell], gstart[cell + 1]):
         j = gitems[t]
         if allowed[lk, j] and _sdf(j, kind, rot, ctr, par, px, py, pz) < lim:
@@ -162,15 +165,15 @@ def _grid_hit(px, py, pz, rad, margin, kind, rot, ctr, par, gmeta, gdims, gstart
 def _collides(q, arm, tower, static, pairs, margin, self_margin, rr, oo, pw, lw) -> bool:  # noqa: ANN001
     mdh, sc, sr, sf, sl, lbc, lbr, lbf, lstart = arm
     _sphere_world(q, mdh, sc, sf, rr, oo, pw)
-    tk, trot, tctr, tpar, tmeta, tdims, tstart, titems, tallow = tower
+    tk, trot, tctr, tpar, tmeta, tdims, tstart, titems, tbits, tallow = tower
     for i in range(sc.shape[0]):
         if _grid_hit(pw[i, 0], pw[i, 1], pw[i, 2], sr[i], margin, tk, trot, tctr, tpar, tmeta, tdims,
-                     tstart, titems, tallow, 0):
+                     tstart, titems, tbits, tallow, 0):
             return True
-    sk, srot, sctr, spar, smeta, sdims, sstart, sitems, sallow = static
+    sk, srot, sctr, spar, smeta, sdims, sstart, sitems, sbits, sallow = static
     for i in range(sc.shape[0]):
         if _grid_hit(pw[i, 0], pw[i, 1], pw[i, 2], sr[i], self_margin, sk, srot, sctr, spar, smeta, sdims,
-                     sstart, sitems, sallow, sl[i]):
+                     sstart, sitems, sbits, sallow, sl[i]):
             return True
     # arm-arm pairs: link bounding spheres first
     for k in range(lbc.shape[0]):
@@ -358,7 +361,8 @@ def _build_grid(
     items = np.zeros(int(start[-1]), np.int64)
     fill = start[:-1].copy()
     _grid_fill(kind, rot, ctr, par, lo, hi, gmeta, gdims, rng, True, fill, items)
-    return gmeta, gdims, start, items
+    bits = np.packbits(counts > 0, bitorder="little")
+    return gmeta, gdims, start, items, bits
 
 
 @functools.lru_cache(maxsize=64)
