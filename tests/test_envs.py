@@ -212,7 +212,7 @@ def test_motion_check_matches_dense_edge_checks(queries: list[Query] | None) -> 
         for trial in range(40):
             env.reset(seed=trial)
             q0 = u.joints
-            target = np.clip(q0 + rng.uniform(-1, 1, 6) * u._step_scale * 3, rb.JOINT_LOWER, rb.JOINT_UPPER)
+            target = np.clip(q0 + rng.uniform(-1, 1, 6) * u._step_scale * 12, rb.JOINT_LOWER, rb.JOINT_UPPER)
             state = u._move(q0, target)
             prob = PlanningProblem(u.world, u.queries[u._query_index], "joint")
             full_free = all(not u.world.in_collision(q) for q in prob.edge_joints(q0, target)[1:])

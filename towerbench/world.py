@@ -14,6 +14,7 @@ It is the only module that imports PyBullet for planning; planners see
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import tempfile
 import weakref
@@ -99,11 +100,10 @@ class World:
     ) -> None:
         if not (margin >= 0 and np.isfinite(margin)):
             raise ConfigError(f"margin must be a finite non-negative distance in metres, got {margin}")
-        self.region = tw.get_region(region)
+        self.tower, self.region, prims = _default_scene(str(region))
         self.margin = float(margin)
         self.self_margin = float(self_margin)
-        self.tower = tw.generate_tower(tw.default_tower_config())
-        self.primitives = tw.region_primitives(self.tower, self.region)
+        self.primitives = list(prims)
         self.climb = float(self.region.climb if climb is None else climb)
         pos, quat = self.tower.leg_frame(self.region.leg, 0.0)
         self.mount_pose = pose_matrix(pos, quat) if mount_pose is None else np.asarray(mount_pose, float)
@@ -339,6 +339,19 @@ class World:
             for p in pts
             if p[3] in self._arm_set
         ]
+
+
+@functools.lru_cache(maxsize=8)
+def _default_scene(region: str) -> tuple[tw.Tower, tw.Region, tuple[object, ...]]:
+    """The default tower, a region and its primitives: generated once per process (all immutable)."""
+    tower = _default_tower()
+    reg = tw.get_region(region, tower=tower)
+    return tower, reg, tuple(tw.region_primitives(tower, reg))
+
+
+@functools.lru_cache(maxsize=1)
+def _default_tower() -> tw.Tower:
+    return tw.generate_tower(tw.default_tower_config())
 
 
 def _disconnect(client: bullet_client.BulletClient, tmp: tempfile.TemporaryDirectory[str]) -> None:

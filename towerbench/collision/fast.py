@@ -137,27 +137,50 @@ def _sphere_world(q, mdh, sc, sf, rr, oo, out) -> None:  # noqa: ANN001
             out[i, r] = rr[f, r, 0] * sc[i, 0] + rr[f, r, 1] * sc[i, 1] + rr[f, r, 2] * sc[i, 2] + oo[f, r]
 
 
-@njit(cache=True, inline="always")
-def _grid_hit(px, py, pz, rad, margin, kind, rot, ctr, par, gmeta, gdims, gstart, gitems,  # noqa: ANN001
-              gbits, allowed, lk) -> bool:
-    """Whether the sphere at ``p`` comes within ``margin`` of a primitive listed in its grid cell."""
+@njit(cache=True)
+def _sphere_world_py(q, mdh, sc, sf, rr, oo, out) -> None:  # noqa: ANN001
+    """Callable-from-Python wrapper of the (inlined) sphere FK."""
+    _sphere_world(q, mdh, sc, sf, rr, oo, out)
+
+
+@njit(cache=True)
+def _cell_of(px, py, pz, gmeta, gdims) -> int:  # noqa: ANN001
+    """Grid cell index of a point, or -1 outside the grid."""
     ix = int(math.floor((px - gmeta[0]) * gmeta[3]))
     iy = int(math.floor((py - gmeta[1]) * gmeta[3]))
     iz = int(math.floor((pz - gmeta[2]) * gmeta[3]))
-    lim = rad + margin
     if ix < 0 or iy < 0 or iz < 0 or ix >= gdims[0] or iy >= gdims[1] or iz >= gdims[2]:
-        for j in range(kind.shape[0]):  # outside the grid (cannot happen within joint limits): brute force
+        return -1
+    return (ix * gdims[1] + iy) * gdims[2] + iz
+
+
+@njit(cache=True)
+def _spheres_hit(pw, sr, sl, margin, grid) -> bool:  # noqa: ANN001
+    """Whether any sphere comes within ``margin`` of a primitive of ``grid`` (allowed for its link).
+
+    The grid loop is written out here rather than in a per-sphere helper: passing a dozen arrays to a
+    non-inlined call costs a reference-count round trip each, which dominated the check (~10x slower).
+    """
+    kind, rot, ctr, par, gmeta, gdims, gstart, gitems, gbits, allowed = grid
+    for i in range(pw.shape[0]):
+        px = pw[i, 0]
+        py = pw[i, 1]
+        pz = pw[i, 2]
+        lim = sr[i] + margin
+        lk = sl[i] if allowed.shape[0] > 1 else 0
+        cell = _cell_of(px, py, pz, gmeta, gdims)
+        if cell < 0:  # outside the grid (cannot happen within the workspace bound): brute force
+            for j in range(kind.shape[0]):
+                if allowed[lk, j] and _sdf(j, kind, rot, ctr, par, px, py, pz) < lim:
+                    return True
+            continue
+        # a packed occupancy bitset (a few kB, cache resident) answers the common empty-cell case
+        if (gbits[cell >> 3] >> (cell & 7)) & 1 == 0:
+            continue
+        for t in range(gstart[cell], gstart[cell + 1]):
+            j = gitems[t]
             if allowed[lk, j] and _sdf(j, kind, rot, ctr, par, px, py, pz) < lim:
                 return True
-        return False
-    cell = (ix * gdims[1] + iy) * gdims[2] + iz
-    # a packed occupancy bitset (a few kB, cache resident) answers the common empty-cell case
-    if (gbits[cell >> 3] >> (cell & 7)) & 1 == 0:
-        return False
-    for t in range(gstart[cell], gstart[cell + 1]):
-        j = gitems[t]
-        if allowed[lk, j] and _sdf(j, kind, rot, ctr, par, px, py, pz) < lim:
-            return True
     return False
 
 
@@ -165,16 +188,10 @@ def _grid_hit(px, py, pz, rad, margin, kind, rot, ctr, par, gmeta, gdims, gstart
 def _collides(q, arm, tower, static, pairs, margin, self_margin, rr, oo, pw, lw) -> bool:  # noqa: ANN001
     mdh, sc, sr, sf, sl, lbc, lbr, lbf, lstart = arm
     _sphere_world(q, mdh, sc, sf, rr, oo, pw)
-    tk, trot, tctr, tpar, tmeta, tdims, tstart, titems, tbits, tallow = tower
-    for i in range(sc.shape[0]):
-        if _grid_hit(pw[i, 0], pw[i, 1], pw[i, 2], sr[i], margin, tk, trot, tctr, tpar, tmeta, tdims,
-                     tstart, titems, tbits, tallow, 0):
-            return True
-    sk, srot, sctr, spar, smeta, sdims, sstart, sitems, sbits, sallow = static
-    for i in range(sc.shape[0]):
-        if _grid_hit(pw[i, 0], pw[i, 1], pw[i, 2], sr[i], self_margin, sk, srot, sctr, spar, smeta, sdims,
-                     sstart, sitems, sbits, sallow, sl[i]):
-            return True
+    if _spheres_hit(pw, sr, sl, margin, tower):
+        return True
+    if _spheres_hit(pw, sr, sl, self_margin, static):
+        return True
     # arm-arm pairs: link bounding spheres first
     for k in range(lbc.shape[0]):
         f = lbf[k]
@@ -190,6 +207,13 @@ def _collides(q, arm, tower, static, pairs, margin, self_margin, rr, oo, pw, lw)
         if dx * dx + dy * dy + dz * dz >= lim * lim:
             continue
         for i in range(lstart[a], lstart[a + 1]):
+            # sphere i vs the bounding sphere of link b before its spheres
+            dx = pw[i, 0] - lw[b, 0]
+            dy = pw[i, 1] - lw[b, 1]
+            dz = pw[i, 2] - lw[b, 2]
+            lim = sr[i] + lbr[b] + self_margin
+            if dx * dx + dy * dy + dz * dz >= lim * lim:
+                continue
             for j in range(lstart[b], lstart[b + 1]):
                 dx = pw[i, 0] - pw[j, 0]
                 dy = pw[i, 1] - pw[j, 1]
@@ -483,17 +507,27 @@ class FastChecker:
         return bool(free)
 
     def min_distance_batch(self, qs: FloatArray, max_distance: float = 0.5) -> FloatArray:
-        """Lower bound of the arm–tower signed distance (m) per row of ``qs``, capped at ``max_distance``.
+        """Lower bound of the arm–tower distance (m) per row of ``qs``, capped at ``max_distance``.
 
-        Checks every tower primitive (with bounding-sphere pruning), so it is slower than a collision
+        Where the arm is clear of the tower the value is a lower bound of the true distance (the spheres
+        contain the arm); where the arm penetrates a primitive it is ``<= 0`` but not a bound of the
+        penetration depth (a union's depth exceeds its parts'). Checks every tower primitive (with
+        bounding-sphere pruning), so it is slower than a collision
         check; it ignores self-collision, like :meth:`towerbench.world.World.clearance`.
         """
         qs = np.ascontiguousarray(np.atleast_2d(qs), dtype=np.float64)
         return _min_dist_batch(qs, self._arm, self._tower, self._tower_bound, float(max_distance))
 
     def sphere_centers(self, q: FloatArray) -> FloatArray:
-        """World-frame sphere centres at ``q`` (for visualisation and tests), shape ``(m, 3)``."""
-        frames = rb.fk_frames(np.asarray(q, float))
-        sp = self.spheres
-        local = np.einsum("mij,mj->mi", frames[sp.frame, :3, :3], sp.centers) + frames[sp.frame, :3, 3]
-        return local @ self.base_pose[:3, :3].T + self.base_pose[:3, 3]
+        """World-frame sphere centres at ``q`` from the compiled FK, shape ``(m, 3)``."""
+        q = np.ascontiguousarray(np.asarray(q, float).reshape(6))
+        rr, oo = np.empty((7, 3, 3)), np.empty((7, 3))
+        pw = np.empty((len(self.spheres.radii), 3))
+        _sphere_world_py(q, self._arm[0], self._arm[1], self._arm[3], rr, oo, pw)
+        return pw @ self.base_pose[:3, :3].T + self.base_pose[:3, 3]
+
+    def __repr__(self) -> str:
+        return (
+            f"FastChecker({len(self.spheres.radii)} spheres, {self.n_primitives} primitives, "
+            f"margin={self.margin}, self_margin={self.self_margin})"
+        )

@@ -1,0 +1,15 @@
+"""Fast conservative collision checking: the arm as covering spheres against the exact tower primitives."""
+
+from towerbench.collision.fast import FastChecker, SceneData, scene_data
+from towerbench.collision.spheres import ArmSpheres, arm_spheres, box_spheres, capsule_spheres, cylinder_spheres
+
+__all__ = [
+    "ArmSpheres",
+    "FastChecker",
+    "SceneData",
+    "arm_spheres",
+    "box_spheres",
+    "capsule_spheres",
+    "cylinder_spheres",
+    "scene_data",
+]
