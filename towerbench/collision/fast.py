@@ -13,7 +13,10 @@ vs. the tower within ``margin``, ``SELF_COLLISION_PAIRS`` within ``self_margin``
   is 1-Lipschitz, a primitive not listed for the cell of a sphere centre is farther than
   ``R_max + margin`` from it, so it cannot collide with that sphere: one cell lookup per sphere suffices;
 * self-collision: arm–platform pairs use the same grid scheme over the static platform primitives (in the
-  base frame) with ``self_margin``; arm–arm pairs test link bounding spheres, then sphere–sphere.
+  base frame) with ``self_margin``; arm–arm pairs test link bounding spheres, then the *exact*
+  capsule–capsule (segment–segment) distance — the arm links are capsules, and the sphere cover would
+  turn the designed ~1 cm fold clearances (link2–link4, link3–link5) into false collisions (4 % of a
+  uniform sample with spheres, 0.5 % with exact capsules, at ``max_inflation`` 2 mm).
 
 Everything runs in numba kernels batched over configurations (``cache=True``, no fastmath).
 """
@@ -40,6 +43,11 @@ DEFAULT_CELL = 0.03
 #: Upper-gripper lift (m) the world loads the robot with (``robot_urdf(lead_screw=0.0)``).
 LEAD_SCREW = 0.0
 _BOX, _CYL = 0, 1
+#: Padding (m) of every cylinder's radius and half length. PyBullet's URDF loader turns a ``<cylinder>``
+#: into a convex hull of its rim points with a 1 mm collision margin *added outward*
+#: (``gUrdfDefaultCollisionMargin``), so the exact checker's cylinders reach up to ~1 mm beyond the
+#: nominal one (measured: bolts 0.3 mm closer than the nominal SDF). The padded cylinder contains it.
+CYLINDER_PAD = 0.001
 
 
 class SceneLike(Protocol):
@@ -71,6 +79,18 @@ class SceneData:
 def scene_data(world: SceneLike) -> SceneData:
     """The :class:`SceneData` of a world (no PyBullet access)."""
     return SceneData(list(world.primitives), np.array(world.base_pose, float), world.margin, world.self_margin)
+
+
+def region_scene(region: int | str, margin: float = 0.005, self_margin: float = 0.002) -> SceneData:
+    """The scene of a benchmark region computed without PyBullet (same data a :class:`World` loads)."""
+    from towerbench import tower as tw
+    from towerbench.world import pose_matrix
+
+    tower = tw.generate_tower(tw.default_tower_config())
+    reg = tw.get_region(region, tower)
+    pos, quat = tower.leg_frame(reg.leg, 0.0)
+    base = pose_matrix(pos, quat) @ geo.base_pose(reg.climb)
+    return SceneData(tw.region_primitives(tower, reg), base, margin, self_margin)
 
 
 # ------------------------------------------------------------------------------------------ numba kernels
@@ -185,8 +205,56 @@ def _spheres_hit(pw, sr, sl, margin, grid) -> bool:  # noqa: ANN001
 
 
 @njit(cache=True)
-def _collides(q, arm, tower, static, pairs, margin, self_margin, rr, oo, pw, lw) -> bool:  # noqa: ANN001
-    mdh, sc, sr, sf, sl, lbc, lbr, lbf, lstart = arm
+def _seg_dist2(p, q, a, b) -> float:  # noqa: ANN001
+    """Squared distance between segment ``a`` (``p[a]``-``q[a]``) and segment ``b`` (``p[b]``-``q[b]``).
+
+    Closest points of two segments (Ericson, *Real-Time Collision Detection*, 5.1.9), exact up to
+    round-off, with the degenerate (point) and parallel cases handled.
+    """
+    d1x = q[a, 0] - p[a, 0]
+    d1y = q[a, 1] - p[a, 1]
+    d1z = q[a, 2] - p[a, 2]
+    d2x = q[b, 0] - p[b, 0]
+    d2y = q[b, 1] - p[b, 1]
+    d2z = q[b, 2] - p[b, 2]
+    rx = p[a, 0] - p[b, 0]
+    ry = p[a, 1] - p[b, 1]
+    rz = p[a, 2] - p[b, 2]
+    aa = d1x * d1x + d1y * d1y + d1z * d1z
+    ee = d2x * d2x + d2y * d2y + d2z * d2z
+    ff = d2x * rx + d2y * ry + d2z * rz
+    eps = 1e-18
+    if aa <= eps and ee <= eps:
+        s = 0.0
+        t = 0.0
+    elif aa <= eps:
+        s = 0.0
+        t = min(max(ff / ee, 0.0), 1.0)
+    else:
+        cc = d1x * rx + d1y * ry + d1z * rz
+        if ee <= eps:
+            t = 0.0
+            s = min(max(-cc / aa, 0.0), 1.0)
+        else:
+            bb = d1x * d2x + d1y * d2y + d1z * d2z
+            den = aa * ee - bb * bb
+            s = min(max((bb * ff - cc * ee) / den, 0.0), 1.0) if den > eps * aa * ee + 1e-30 else 0.0
+            t = (bb * s + ff) / ee
+            if t < 0.0:
+                t = 0.0
+                s = min(max(-cc / aa, 0.0), 1.0)
+            elif t > 1.0:
+                t = 1.0
+                s = min(max((bb - cc) / aa, 0.0), 1.0)
+    x = rx + d1x * s - d2x * t
+    y = ry + d1y * s - d2y * t
+    z = rz + d1z * s - d2z * t
+    return x * x + y * y + z * z
+
+
+@njit(cache=True)
+def _collides(q, arm, tower, static, pairs, margin, self_margin, rr, oo, pw, lw, cw) -> bool:  # noqa: ANN001
+    mdh, sc, sr, sf, sl, lbc, lbr, lbf, lstart, c0, c1, cr, cf, cstart = arm
     _sphere_world(q, mdh, sc, sf, rr, oo, pw)
     if _spheres_hit(pw, sr, sl, margin, tower):
         return True
@@ -197,6 +265,12 @@ def _collides(q, arm, tower, static, pairs, margin, self_margin, rr, oo, pw, lw)
         f = lbf[k]
         for r in range(3):
             lw[k, r] = rr[f, r, 0] * lbc[k, 0] + rr[f, r, 1] * lbc[k, 1] + rr[f, r, 2] * lbc[k, 2] + oo[f, r]
+    cw0, cw1 = cw
+    for i in range(c0.shape[0]):
+        f = cf[i]
+        for r in range(3):
+            cw0[i, r] = rr[f, r, 0] * c0[i, 0] + rr[f, r, 1] * c0[i, 1] + rr[f, r, 2] * c0[i, 2] + oo[f, r]
+            cw1[i, r] = rr[f, r, 0] * c1[i, 0] + rr[f, r, 1] * c1[i, 1] + rr[f, r, 2] * c1[i, 2] + oo[f, r]
     for p in range(pairs.shape[0]):
         a = pairs[p, 0]
         b = pairs[p, 1]
@@ -206,20 +280,12 @@ def _collides(q, arm, tower, static, pairs, margin, self_margin, rr, oo, pw, lw)
         lim = lbr[a] + lbr[b] + self_margin
         if dx * dx + dy * dy + dz * dz >= lim * lim:
             continue
-        for i in range(lstart[a], lstart[a + 1]):
-            # sphere i vs the bounding sphere of link b before its spheres
-            dx = pw[i, 0] - lw[b, 0]
-            dy = pw[i, 1] - lw[b, 1]
-            dz = pw[i, 2] - lw[b, 2]
-            lim = sr[i] + lbr[b] + self_margin
-            if dx * dx + dy * dy + dz * dz >= lim * lim:
-                continue
-            for j in range(lstart[b], lstart[b + 1]):
-                dx = pw[i, 0] - pw[j, 0]
-                dy = pw[i, 1] - pw[j, 1]
-                dz = pw[i, 2] - pw[j, 2]
-                lim = sr[i] + sr[j] + self_margin
-                if dx * dx + dy * dy + dz * dz < lim * lim:
+        # exact capsule-capsule distances: the arm links are capsules, and spheres here would flag the
+        # structural near-contacts (link2-link4, link3-link5 fold to ~1 cm) as false collisions
+        for i in range(cstart[a], cstart[a + 1]):
+            for j in range(cstart[b], cstart[b + 1]):
+                lim = cr[i] + cr[j] + self_margin
+                if _seg_dist2(cw0, cw1, i, j) < lim * lim:
                     return True
     return False
 
@@ -228,24 +294,26 @@ def _collides(q, arm, tower, static, pairs, margin, self_margin, rr, oo, pw, lw)
 def _scratch(arm):  # noqa: ANN001, ANN202
     sc = arm[1]
     lbc = arm[5]
-    return (np.empty((7, 3, 3)), np.empty((7, 3)), np.empty((sc.shape[0], 3)), np.empty((lbc.shape[0], 3)))
+    nc = arm[9].shape[0]
+    cw = (np.empty((nc, 3)), np.empty((nc, 3)))
+    return np.empty((7, 3, 3)), np.empty((7, 3)), np.empty((sc.shape[0], 3)), np.empty((lbc.shape[0], 3)), cw
 
 
 @njit(cache=True)
 def _batch(qs, arm, tower, static, pairs, margin, self_margin):  # noqa: ANN001, ANN202
-    rr, oo, pw, lw = _scratch(arm)
+    rr, oo, pw, lw, cw = _scratch(arm)
     out = np.empty(qs.shape[0], dtype=np.bool_)
     for n in range(qs.shape[0]):
-        out[n] = _collides(qs[n], arm, tower, static, pairs, margin, self_margin, rr, oo, pw, lw)
+        out[n] = _collides(qs[n], arm, tower, static, pairs, margin, self_margin, rr, oo, pw, lw, cw)
     return out
 
 
 @njit(cache=True)
 def _edge(qs, order, arm, tower, static, pairs, margin, self_margin):  # noqa: ANN001, ANN202
     """``(free, n_checked)`` over ``qs[order]`` with early exit at the first collision."""
-    rr, oo, pw, lw = _scratch(arm)
+    rr, oo, pw, lw, cw = _scratch(arm)
     for t in range(order.shape[0]):
-        if _collides(qs[order[t]], arm, tower, static, pairs, margin, self_margin, rr, oo, pw, lw):
+        if _collides(qs[order[t]], arm, tower, static, pairs, margin, self_margin, rr, oo, pw, lw, cw):
             return False, t + 1
     return True, order.shape[0]
 
@@ -253,9 +321,9 @@ def _edge(qs, order, arm, tower, static, pairs, margin, self_margin):  # noqa: A
 @njit(cache=True)
 def _min_dist_batch(qs, arm, tower, bound_r, cap):  # noqa: ANN001, ANN202
     """Lower bound of the arm–tower signed distance, capped at ``cap``, over all tower primitives."""
-    mdh, sc, sr, sf, sl, lbc, lbr, lbf, lstart = arm
+    mdh, sc, sr, sf = arm[0], arm[1], arm[2], arm[3]
     tk, trot, tctr, tpar = tower[0], tower[1], tower[2], tower[3]
-    rr, oo, pw, lw = _scratch(arm)
+    rr, oo, pw, lw, cw = _scratch(arm)
     out = np.empty(qs.shape[0])
     for n in range(qs.shape[0]):
         _sphere_world(qs[n], mdh, sc, sf, rr, oo, pw)
@@ -308,7 +376,7 @@ def _pack_tower(prims: list[tp.Primitive], base_inv: FloatArray) -> tuple[np.nda
             par[j] = p.half_extents
         elif isinstance(p, tp.Cylinder):
             kind[j] = _CYL
-            par[j] = (p.radius, 0.5 * p.length, 0.0)
+            par[j] = (p.radius + CYLINDER_PAD, 0.5 * p.length + CYLINDER_PAD, 0.0)
         else:
             raise ConfigError(f"unsupported tower primitive {type(p).__name__}")
     return kind, rot, ctr, par
@@ -336,12 +404,28 @@ def _pack_robot_static(lead_screw: float) -> tuple[tuple[np.ndarray, ...], list[
                 kinds.append(_CYL)
                 rots.append(t[:3, :3] @ geo.rotation_z_to(p1 - p0))
                 ctrs.append(t[:3, :3] @ ((p0 + p1) / 2.0) + t[:3, 3])
-                pars.append(np.array([prim.radius, 0.5 * np.linalg.norm(p1 - p0), 0.0]))
+                pars.append(np.array([prim.radius + CYLINDER_PAD, 0.5 * np.linalg.norm(p1 - p0) + CYLINDER_PAD, 0.0]))
             else:  # a static capsule would need its own SDF; the platform has none
                 raise ConfigError(f"unsupported static primitive {type(prim).__name__} on {name}")
             owner.append(name)
     packed = (np.array(kinds, np.int64), np.array(rots), np.array(ctrs), np.array(pars))
     return packed, owner
+
+
+def _arm_capsules() -> tuple[np.ndarray, ...]:
+    """The arm's capsules in MDH frames: ends ``p0``, ``p1``, radius, frame, per-link start offsets."""
+    p0, p1, rad, frame, start = [], [], [], [], [0]
+    for name in rb.ARM_LINKS:
+        shift = np.array([0.0, 0.0, rb.TOOL_LENGTH if name == "tool" else 0.0])
+        for prim in rb.LINK_GEOMETRY[name].primitives:
+            if not isinstance(prim, geo.Capsule):
+                raise ConfigError(f"arm link {name} has a {type(prim).__name__}: only capsules are supported")
+            p0.append(np.asarray(prim.p0, float) + shift)
+            p1.append(np.asarray(prim.p1, float) + shift)
+            rad.append(prim.radius)
+            frame.append(LINK_FRAME[name])
+        start.append(len(rad))
+    return np.array(p0), np.array(p1), np.array(rad), np.array(frame, np.int64), np.array(start, np.int64)
 
 
 def _translation(x: float, y: float, z: float) -> FloatArray:
@@ -445,7 +529,8 @@ class FastChecker:
             lbc[k] = 0.5 * (c.min(axis=0) + c.max(axis=0))
             lbr[k] = float(np.max(np.linalg.norm(c - lbc[k], axis=1) + r)) + 1e-9
             lbf[k] = sp.frame[lstart[k]]
-        self._arm = (mdh, sp.centers, sp.radii, sp.frame, sp.link, lbc, lbr, lbf, lstart)
+        caps = _arm_capsules()
+        self._arm = (mdh, sp.centers, sp.radii, sp.frame, sp.link, lbc, lbr, lbf, lstart, *caps)
         r_max = float(sp.radii.max())
         half_diag = 0.5 * math.sqrt(3.0) * cell
 

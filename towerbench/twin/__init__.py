@@ -1,0 +1,1 @@
+"""Digital twin: as-built tower, simulated scans, registration, and simulated execution."""
