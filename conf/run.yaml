@@ -15,6 +15,7 @@ runs: 1                # repeats per query (the paper's tables: 50), each with i
 seed: 0                # trial seeds derive from (seed, region, query, run)
 queries: null          # indices into the region's query set, e.g. [0,3]; null: all
 margin: 0.005          # collision margin (m)
+collision: fast        # fast (conservative numba spheres) | exact (PyBullet); paths are always re-checked exactly
 query_file: null       # optional path to a user query file (towerbench-queries/1 format)
 record: true           # MCAP recording when towerbench.bench.recording is installed
 resume: true           # skip trials already in this output dir's results.jsonl

@@ -28,6 +28,7 @@ from towerbench.types import BoolArray, FloatArray, State
 from towerbench.world import World
 
 SPACES = ("task", "joint")
+COLLISION_BACKENDS = ("fast", "exact")
 #: Longest distance any arm point may move between two checked configurations (m).
 DEFAULT_MAX_SWEEP = 0.0025
 #: Upper bound of the arm's collision radii (m); checked against the robot geometry in the tests.
@@ -60,6 +61,9 @@ class PlanningProblem:
         space: ``"task"`` or ``"joint"``.
         max_sweep: Largest arm-point displacement between checked configurations (m).
         validate: Check start and goal on construction and raise :class:`InvalidStateError`.
+        collision: ``"fast"`` (conservative numba sphere checker, the default for planning) or
+            ``"exact"`` (PyBullet). Whatever the backend, :meth:`dense_check` uses the exact checker,
+            and a fast-checked path that fails it is counted in ``n_disagreements``.
     """
 
     def __init__(
@@ -69,12 +73,18 @@ class PlanningProblem:
         space: str = "task",
         max_sweep: float = DEFAULT_MAX_SWEEP,
         validate: bool = False,
+        collision: str = "fast",
     ) -> None:
         if space not in SPACES:
             raise ConfigError(f"unknown space {space!r}; choose one of {SPACES}")
+        if collision not in COLLISION_BACKENDS:
+            raise ConfigError(f"unknown collision backend {collision!r}; choose one of {COLLISION_BACKENDS}")
         if not max_sweep > 0:
             raise ConfigError(f"max_sweep must be positive, got {max_sweep}")
         self._world = world
+        self.collision = collision
+        self._checker = world.fast_checker() if collision == "fast" else world
+        self.n_disagreements = 0
         self.query = query
         self.space = space
         self.max_sweep = float(max_sweep)
@@ -133,7 +143,7 @@ class PlanningProblem:
             q = self.to_joints(x)
             if q is None:
                 raise InvalidStateError(which, "unreachable", f"no IK on branch {self.query.branch} within limits")
-            if self._world.in_collision(q):
+            if self._world.in_collision(q) or self._checker.in_collision(q):
                 contacts = self._world.contacts(q)
                 detail = ", ".join(f"{a}–{m} {d * 1000:.1f} mm" for a, m, d in contacts[:3]) or "self-collision"
                 raise InvalidStateError(which, "collision", detail)
@@ -169,7 +179,7 @@ class PlanningProblem:
         ok &= ~np.isnan(qs).any(axis=1)
         idx = np.flatnonzero(ok)
         if len(idx):
-            ok[idx] = ~self._world.in_collision_batch(qs[idx])
+            ok[idx] = ~self._checker.in_collision_batch(qs[idx])
         return ok
 
     def sweep(self, dq: FloatArray) -> FloatArray:
@@ -209,6 +219,11 @@ class PlanningProblem:
         return None
 
     def _configs_free(self, qs: FloatArray, chunk: int = 32) -> bool:
+        if self.collision == "fast":
+            before = self._checker.n_checks
+            free = self._checker.edge_free(qs)
+            self.n_config_checks += self._checker.n_checks - before
+            return free
         # ends first, then bisect inward, in batches: collisions are found early on average
         order = np.asarray(_bisection_order(len(qs)))
         w = self._world
@@ -259,7 +274,17 @@ class PlanningProblem:
         return -math.inf if q is None else self._world.clearance(q)
 
     def dense_check(self, path: FloatArray) -> tuple[bool, int]:
-        """Re-check a path with the exact PyBullet checker at half the planning resolution."""
+        """Re-check a path with the exact PyBullet checker at half the planning resolution.
+
+        A failure of a path planned with the fast checker is a checker disagreement: it is counted in
+        ``n_disagreements`` (it should never happen, the fast checker being conservative).
+        """
+        ok, index = self._dense_check(path)
+        if not ok and self.collision == "fast":
+            self.n_disagreements += 1
+        return ok, index
+
+    def _dense_check(self, path: FloatArray) -> tuple[bool, int]:
         path = np.atleast_2d(np.asarray(path, float))
         if len(path) == 0 or not np.allclose(path[0], self.start) or not np.allclose(path[-1], self.goal):
             return False, 0
@@ -316,7 +341,7 @@ def make_problem(
     margin: float = 0.005,
     world: World | None = None,
     validate: bool = True,
-    **kwargs: float,
+    **kwargs: float | str,
 ) -> PlanningProblem:
     """Build the planning problem for ``(region, query, space, margin)``.
 
@@ -327,7 +352,7 @@ def make_problem(
         margin: Collision margin (m) when a new world is created.
         world: Reuse this world (its region and margin win) instead of creating one.
         validate: Raise :class:`InvalidStateError` for an invalid start or goal.
-        **kwargs: Passed to :class:`PlanningProblem` (e.g. ``max_sweep``).
+        **kwargs: Passed to :class:`PlanningProblem` (e.g. ``max_sweep``, ``collision``).
 
     Raises:
         UnknownRegionError, QueryError, InvalidStateError, ConfigError.

@@ -20,6 +20,7 @@ import tempfile
 import weakref
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -33,6 +34,9 @@ from towerbench import robot as rb
 from towerbench import tower as tw
 from towerbench.errors import ConfigError
 from towerbench.types import BoolArray, FloatArray
+
+if TYPE_CHECKING:
+    from towerbench.collision import FastChecker
 
 
 def pose_matrix(pos: FloatArray, quat_xyzw: FloatArray) -> FloatArray:
@@ -120,6 +124,7 @@ class World:
         self._finalizer = weakref.finalize(self, _disconnect, self._client, self._tmp)
         self._load(Path(tower_urdf), Path(robot_urdf))
         self.n_checks = 0
+        self._fast: FastChecker | None = None
 
     # ------------------------------------------------------------------ loading
     def _load(self, tower_path: Path, robot_path: Path) -> None:
@@ -151,6 +156,14 @@ class World:
         )
         self._q = None
         self._build_broadphase()
+
+    def fast_checker(self) -> FastChecker:
+        """The fast conservative checker over this world's data (built once, on first use)."""
+        if self._fast is None:
+            from towerbench.collision import FastChecker
+
+            self._fast = FastChecker(self)
+        return self._fast
 
     @property
     def client(self) -> bullet_client.BulletClient:

@@ -59,6 +59,8 @@ class RunConfig:
         seed: Base seed; trial seeds derive from (seed, region, query, run).
         queries: Indices into the query set (``null``: all).
         margin: Collision margin (m).
+        collision: Collision backend for planning: ``fast`` (conservative spheres) or ``exact`` (PyBullet);
+            returned paths are always re-checked with the exact checker.
         query_file: Optional user query file (the frozen-set format) instead of the region's set.
         record: Write an MCAP recording when the recorder is installed.
         resume: Skip trials already in the output dir's ``results.jsonl``.
@@ -76,6 +78,7 @@ class RunConfig:
     seed: int = 0
     queries: list[int] | None = None
     margin: float = 0.005
+    collision: str = "fast"
     query_file: str | None = None
     record: bool = True
     resume: bool = True
@@ -99,6 +102,7 @@ class RunSpec:
     queries: tuple[int, ...] | None
     margin: float
     query_file: str | None
+    collision: str = "fast"
     record: bool = True
     resume: bool = True
     progress: bool = True
@@ -180,6 +184,9 @@ def validate(cfg: DictConfig | RunConfig | dict[str, Any]) -> RunSpec:
     margin = float(d.get("margin", math.nan))
     if not (margin >= 0 and math.isfinite(margin)):
         raise ConfigError(f"margin must be a finite distance >= 0 m, got {d.get('margin')}")
+    collision = d.get("collision", "fast")
+    if collision not in ("fast", "exact"):
+        raise ConfigError(f"collision must be 'fast' or 'exact', got {collision!r}")
     factory = str(d.get("problem_factory") or DEFAULT_PROBLEM_FACTORY)
     if ":" not in factory:
         raise ConfigError(f"problem_factory must be 'module:function', got {factory!r}")
@@ -196,6 +203,7 @@ def validate(cfg: DictConfig | RunConfig | dict[str, Any]) -> RunSpec:
         queries=queries,
         margin=margin,
         query_file=d.get("query_file"),
+        collision=collision,
         record=bool(d.get("record", True)),
         resume=bool(d.get("resume", True)),
         progress=bool(d.get("progress", True)),

@@ -91,12 +91,15 @@ class TowerProblems:
         query_file: A user query file instead of the region's frozen set.
     """
 
-    def __init__(self, region: int, space: str, margin: float, query_file: str | None = None) -> None:
+    def __init__(
+        self, region: int, space: str, margin: float, query_file: str | None = None, collision: str = "fast"
+    ) -> None:
         from towerbench.queries import load_queries, load_query_file
 
         self.region = int(region)
         self.space = space
         self.margin = float(margin)
+        self.collision = collision
         self._queries = load_query_file(query_file) if query_file else load_queries(self.region)
         self._world: Any = None
 
@@ -114,7 +117,9 @@ class TowerProblems:
         from towerbench.problem import make_problem
 
         world = self._get_world()
-        return make_problem(self.region, self._queries[query], self.space, self.margin, world=world)
+        return make_problem(
+            self.region, self._queries[query], self.space, self.margin, world=world, collision=self.collision
+        )
 
     def metrics(self, problem: ProblemAPI, path: np.ndarray) -> Any:
         from towerbench.metrics import path_metrics
@@ -129,7 +134,7 @@ class TowerProblems:
 
 def tower_problems(spec: RunSpec) -> TowerProblems:
     """The default problem factory (``problem_factory: towerbench.bench.runner:tower_problems``)."""
-    return TowerProblems(spec.region, spec.space, spec.margin, spec.query_file)
+    return TowerProblems(spec.region, spec.space, spec.margin, spec.query_file, spec.collision)
 
 
 ProblemFactory = Callable[[RunSpec], ProblemSource]
@@ -225,6 +230,7 @@ class TrialRunner:
             "trial_seed": seed_int,
             "run": run,
             "margin": s.margin,
+            "collision": s.collision,
             "time_limit": s.time_limit,
             "max_iterations": s.max_iterations,
             "stop_at_first": s.stop_at_first,
@@ -263,6 +269,7 @@ class TrialRunner:
         )
         live: list[tuple[float, float]] = []
         checks0, motions0 = int(problem.n_config_checks), int(problem.n_motion_checks)
+        disagree0 = int(getattr(problem, "n_disagreements", 0))
         t0 = time.perf_counter()
         try:
             result = planner.solve(problem, budget, rng, progress=lambda t, c: live.append((t, c)))
@@ -297,6 +304,7 @@ class TrialRunner:
             tree_sizes=[int(n) for n in result.tree_sizes],
             progress=[[float(t), float(c)] for t, c in (result.progress or live)],
             planner_cost=result.cost,
+            checker_disagreements=int(getattr(problem, "n_disagreements", 0)) - disagree0,
             error=None,
             **empty,
         )

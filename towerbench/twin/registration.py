@@ -223,16 +223,22 @@ class IcpParams:
     Attributes:
         gates: Distance gates (m) of the successive stages; the last is used until convergence.
         k_mad: Residuals beyond ``k_mad`` robust sigmas (1.4826 · MAD) are rejected.
+        mad_below: The MAD rule applies only in stages whose gate is at most this (m): early, wide stages
+            keep the large residuals that pull the scan into place (bolt heads, member edges).
         min_gate: The MAD gate never drops below this (m), so a clean scan keeps its noise tail.
         max_iterations: Iterations per stage.
         tol: Convergence when a step moves no scan point more than this (m).
+        voxel: The scan is voxel-downsampled to this size (m) for the iterations (one point per voxel);
+            the reported RMSE uses every scan point.
     """
 
-    gates: tuple[float, ...] = (0.05, 0.02, 0.01, 0.005)
+    gates: tuple[float, ...] = (0.08, 0.04, 0.02, 0.01, 0.005)
     k_mad: float = 3.0
+    mad_below: float = 0.0101
     min_gate: float = 0.002
     max_iterations: int = 30
-    tol: float = 1e-7
+    tol: float = 1e-6
+    voxel: float = 0.004
 
 
 @dataclass
@@ -245,15 +251,41 @@ class Correspondences:
 
 
 def find_correspondences(
-    transform: FloatArray, src: FloatArray, model: ModelCloud, gate: float, k_mad: float, min_gate: float
+    transform: FloatArray,
+    src: FloatArray,
+    model: ModelCloud,
+    gate: float,
+    k_mad: float | None,
+    min_gate: float,
+    origins: FloatArray | None = None,
+    k: int = 6,
 ) -> Correspondences:
-    """Nearest model point of each moved scan point, gated by distance and by the MAD of residuals."""
-    moved = src @ transform[:3, :3].T + transform[:3, 3]
-    dist, idx = model.tree.query(moved, distance_upper_bound=gate)
+    """Nearest visible model point of each moved scan point, gated by distance and by the MAD of residuals.
+
+    With ``origins`` (the sensor position of each scan point, same frame as ``src``), a model point is a
+    candidate only if its face looks toward the sensor, ``nᵀ(o − q) > 0``: a depth camera never sees a
+    back face, and this removes the flange-thickness ambiguity of thin plates (a scan of one face
+    shifted by the thickness lies on the other face's plane). Among the ``k`` nearest model points the
+    closest visible one is used. ``k_mad=None`` disables the MAD rule (coarse stages).
+    """
+    rot, tr = transform[:3, :3], transform[:3, 3]
+    moved = src @ rot.T + tr
+    if origins is None:
+        dist, idx = model.tree.query(moved, distance_upper_bound=gate, workers=-1)
+    else:
+        d_k, i_k = model.tree.query(moved, k=k, distance_upper_bound=gate, workers=-1)
+        o = origins @ rot.T + tr
+        valid = np.isfinite(d_k)
+        safe = np.where(valid, i_k, 0)
+        facing = np.einsum("nkj,nkj->nk", model.normals[safe], o[:, None, :] - model.points[safe]) > 0
+        d_k = np.where(valid & facing, d_k, np.inf)
+        j = np.argmin(d_k, axis=1)
+        dist = d_k[np.arange(len(moved)), j]
+        idx = safe[np.arange(len(moved)), j]
     ok = np.isfinite(dist)
     si, di = np.flatnonzero(ok), idx[ok]
     r = np.einsum("ij,ij->i", model.normals[di], moved[si] - model.points[di])
-    if len(r):
+    if len(r) and k_mad is not None:
         mad = 1.4826 * float(np.median(np.abs(r - np.median(r))))
         keep = np.abs(r) <= max(k_mad * mad, min_gate)
         si, di, r = si[keep], di[keep], r[keep]
@@ -280,9 +312,20 @@ def _gauss_newton_step(
 
 
 def point_to_plane_icp(
-    src: FloatArray, model: ModelCloud, init: FloatArray | None = None, params: IcpParams | None = None
+    src: FloatArray,
+    model: ModelCloud,
+    init: FloatArray | None = None,
+    params: IcpParams | None = None,
+    origins: FloatArray | None = None,
 ) -> tuple[FloatArray, Correspondences, int]:
     """Point-to-plane ICP of scan ``src`` onto ``model`` (the paper's objective J).
+
+    Args:
+        src: Scan points.
+        model: Model cloud.
+        init: Initial transform.
+        params: Settings.
+        origins: Sensor position of each scan point (enables the visibility rule).
 
     Returns:
         The transform (scan → model), the final kept correspondences, and the iteration count.
@@ -290,11 +333,12 @@ def point_to_plane_icp(
     params = params or IcpParams()
     t = np.eye(4) if init is None else np.asarray(init, float).copy()
     center = src.mean(axis=0)
+    reach = float(np.max(np.linalg.norm(src - center, axis=1)))
     iters = 0
-    corr = find_correspondences(t, src, model, params.gates[0], params.k_mad, params.min_gate)
     for gate in params.gates:
+        k_mad = params.k_mad if gate <= params.mad_below else None
         for _ in range(params.max_iterations):
-            corr = find_correspondences(t, src, model, gate, params.k_mad, params.min_gate)
+            corr = find_correspondences(t, src, model, gate, k_mad, params.min_gate, origins)
             if len(corr.src_index) < 6:
                 break
             moved = src[corr.src_index] @ t[:3, :3].T + t[:3, 3]
@@ -303,37 +347,52 @@ def point_to_plane_icp(
             )
             t = step @ t
             iters += 1
-            reach = float(np.max(np.linalg.norm(src - center, axis=1)))
             ang = float(np.linalg.norm(Rotation.from_matrix(step[:3, :3]).as_rotvec()))
             if np.linalg.norm(step[:3, 3]) + ang * reach < params.tol:
                 break
-    corr = find_correspondences(t, src, model, params.gates[-1], params.k_mad, params.min_gate)
+    corr = find_correspondences(t, src, model, params.gates[-1], params.k_mad, params.min_gate, origins)
     return t, corr, iters
 
 
-def coarse_align(src: FloatArray, model: ModelCloud, init: FloatArray | None = None) -> tuple[FloatArray, str]:
-    """The coarse initial transform: small_gicp GICP on 5 mm voxels if available, else wide-gate PL-ICP.
+#: Coarse stage of the own pipeline: 1 cm voxels, wide gates, no MAD rule.
+COARSE_PARAMS = IcpParams(gates=(0.12, 0.08, 0.05, 0.03), max_iterations=20, tol=1e-5, voxel=0.01)
 
-    Returns:
-        The transform and the name of the method used.
+
+def coarse_align(
+    src: FloatArray,
+    model: ModelCloud,
+    init: FloatArray | None = None,
+    origins: FloatArray | None = None,
+    method: str = "pl-icp",
+) -> FloatArray:
+    """The coarse initial transform from the believed pose.
+
+    Args:
+        src: Scan points.
+        model: Model cloud.
+        init: Start (default identity).
+        origins: Sensor positions (visibility rule; own method only).
+        method: ``"pl-icp"`` (own point-to-plane with visibility on 1 cm voxels and wide gates) or
+            ``"small_gicp"`` (small_gicp's multi-resolution GICP, 2 cm → 5 mm voxels; kept for comparison:
+            without visibility it falls into flange-thickness minima on thin members).
     """
     init = np.eye(4) if init is None else np.asarray(init, float)
-    try:
-        import small_gicp
-    except ImportError:  # optional dependency
-        t, _, _ = point_to_plane_icp(src, model, init, IcpParams(gates=(0.08, 0.05, 0.03), max_iterations=15))
-        return t, "pl-icp-wide"
-    res = small_gicp.align(
-        model.points,
-        src,
-        init_T_target_source=init,
-        registration_type="GICP",
-        downsampling_resolution=0.005,
-        max_correspondence_distance=0.05,
-        max_iterations=50,
-        num_threads=2,
+    if method == "small_gicp":
+        import small_gicp  # optional dependency
+
+        t = init
+        for ds, gate in ((0.02, 0.15), (0.01, 0.06), (0.005, 0.03)):
+            res = small_gicp.align(
+                model.points, src, init_T_target_source=t, registration_type="GICP",
+                downsampling_resolution=ds, max_correspondence_distance=gate, max_iterations=60, num_threads=2,
+            )
+            t = np.asarray(res.T_target_source, float)
+        return t
+    keep = voxel_downsample(src, COARSE_PARAMS.voxel)
+    t, _, _ = point_to_plane_icp(
+        src[keep], model, init, COARSE_PARAMS, None if origins is None else origins[keep]
     )
-    return np.asarray(res.T_target_source, float), "small_gicp-gicp"
+    return t
 
 
 # ---------------------------------------------------------------------- per-owner refinement
@@ -364,13 +423,14 @@ def refine_owners(
     kinds: dict[str, str],
     icp: IcpParams,
     params: RefineParams | None = None,
+    origins: FloatArray | None = None,
 ) -> dict[str, FloatArray]:
     """Per-owner rigid corrections ``D_m`` (model → as-built) for globally registered scan ``points``.
 
     Each refined owner's corrected model is ``D_m`` applied to its nominal primitives.
     """
     params = params or RefineParams()
-    corr = find_correspondences(np.eye(4), points, model, icp.gates[-1], icp.k_mad, icp.min_gate)
+    corr = find_correspondences(np.eye(4), points, model, icp.gates[-1], icp.k_mad, icp.min_gate, origins)
     seen = model.owner[corr.dst_index]
     names, counts = np.unique(seen, return_counts=True)
     prior = np.r_[np.full(3, 1.0 / params.prior_r**2), np.full(3, 1.0 / params.prior_t**2)] * params.sigma_noise**2
@@ -379,11 +439,13 @@ def refine_owners(
         if cnt < params.min_points or kinds.get(name) in params.skip_kinds:
             continue
         sub = model.subset(model.owner == name)
-        src = points[corr.src_index[seen == name]]
+        sel = corr.src_index[seen == name]
+        src = points[sel]
+        org = None if origins is None else origins[sel]
         center = sub.points.mean(axis=0)
         e = np.eye(4)  # E = inv(D): moves the scan points onto the nominal owner
         for _ in range(params.iterations):
-            c = find_correspondences(e, src, sub, icp.gates[-1], icp.k_mad, icp.min_gate)
+            c = find_correspondences(e, src, sub, icp.gates[-1], icp.k_mad, icp.min_gate, org)
             if len(c.src_index) < 6:
                 break
             moved = src[c.src_index] @ e[:3, :3].T + e[:3, 3]
@@ -444,6 +506,15 @@ class RegistrationResult:
     time_s: float
 
 
+def voxel_downsample(points: FloatArray, voxel: float) -> np.ndarray:
+    """Indices of one point per occupied ``voxel``-sized cell (the first in input order)."""
+    if voxel <= 0:
+        return np.arange(len(points))
+    keys = np.floor(points / voxel).astype(np.int64)
+    _, first = np.unique(keys, axis=0, return_index=True)
+    return np.sort(first)
+
+
 def scan_crop(points: FloatArray, margin: float = 0.06) -> tuple[FloatArray, FloatArray]:
     """AABB of the scan (robust to far outliers: 0.5/99.5 percentiles) padded by ``margin``."""
     lo = np.percentile(points, 0.5, axis=0) - margin
@@ -459,7 +530,8 @@ def register_scan(
     refine: bool = True,
     refine_params: RefineParams | None = None,
     spacing: float = MODEL_SPACING,
-    use_coarse: bool = True,
+    coarse: str | None = "pl-icp",
+    origins: FloatArray | None = None,
 ) -> RegistrationResult:
     """Register a scan (in the robot's believed frame) to the digital twin's primitives.
 
@@ -471,34 +543,35 @@ def register_scan(
         refine: Also estimate per-owner corrections (as-built member positions).
         refine_params: Settings of the refinement.
         spacing: Model sampling step (m).
-        use_coarse: Run the coarse stage first.
+        coarse: Coarse method (see :func:`coarse_align`), or None to start the fine stage at ``init``.
+        origins: Sensor position of each scan point (believed frame); enables the visibility rule.
     """
     params = params or IcpParams()
     t0 = time.perf_counter()
     model = sample_model(primitives, spacing, crop=scan_crop(points))
     init = np.eye(4) if init is None else np.asarray(init, float)
-    before = find_correspondences(init, points, model, 0.05, params.k_mad, params.min_gate)
+    before = find_correspondences(init, points, model, 0.05, params.k_mad, params.min_gate, origins)
     rmse_before = float(np.sqrt(np.mean(before.residuals**2)))
-    if use_coarse:
-        coarse, method = coarse_align(points, model, init)
-    else:
-        coarse, method = init, "none"
-    t, corr, iters = point_to_plane_icp(points, model, coarse, params)
+    coarse_t = init if coarse is None else coarse_align(points, model, init, origins, coarse)
+    keep = voxel_downsample(points, params.voxel)
+    t, _, iters = point_to_plane_icp(points[keep], model, coarse_t, params, None if origins is None else origins[keep])
+    corr = find_correspondences(t, points, model, params.gates[-1], params.k_mad, params.min_gate, origins)
     rmse_after = float(np.sqrt(np.mean(corr.residuals**2)))
     corrections: dict[str, FloatArray] = {}
     rmse_refined = math.nan
     kept = corr.src_index
     if refine:
         moved = points @ t[:3, :3].T + t[:3, 3]
+        moved_o = None if origins is None else origins @ t[:3, :3].T + t[:3, 3]
         kinds = {p.member: p.kind for p in primitives}
-        corrections = refine_owners(moved, model, kinds, params, refine_params)
-        rmse_refined, kept = _refined_rmse(moved, model, corrections, params)
+        corrections = refine_owners(moved, model, kinds, params, refine_params, moved_o)
+        rmse_refined, kept = _refined_rmse(moved, model, corrections, params, moved_o)
     log.info(
         "registration: RMSE %.2f mm -> %.3f mm (refined %.3f mm), %d iterations, %s",
-        rmse_before * 1e3, rmse_after * 1e3, rmse_refined * 1e3, iters, method,
+        rmse_before * 1e3, rmse_after * 1e3, rmse_refined * 1e3, iters, coarse,
     )
     return RegistrationResult(
-        t, coarse, method, rmse_before, rmse_after, rmse_refined, len(before.residuals),
+        t, coarse_t, str(coarse), rmse_before, rmse_after, rmse_refined, len(before.residuals),
         len(corr.residuals), iters, corrections, kept, time.perf_counter() - t0,
     )
 
@@ -515,10 +588,14 @@ def corrected_model(model: ModelCloud, corrections: dict[str, FloatArray]) -> Mo
 
 
 def _refined_rmse(
-    moved: FloatArray, model: ModelCloud, corrections: dict[str, FloatArray], params: IcpParams
+    moved: FloatArray,
+    model: ModelCloud,
+    corrections: dict[str, FloatArray],
+    params: IcpParams,
+    origins: FloatArray | None,
 ) -> tuple[float, np.ndarray]:
     cm = corrected_model(model, corrections)
-    c = find_correspondences(np.eye(4), moved, cm, params.gates[-1], params.k_mad, params.min_gate)
+    c = find_correspondences(np.eye(4), moved, cm, params.gates[-1], params.k_mad, params.min_gate, origins)
     return float(np.sqrt(np.mean(c.residuals**2))), c.src_index
 
 

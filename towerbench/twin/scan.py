@@ -75,6 +75,7 @@ class Scan:
         outlier: Which points are simulated outliers.
         view: Viewpoint index of each point.
         viewpoints: The arm configurations used.
+        origins: Sensor position of each point's view ``(n, 3)``, believed frame (for visibility).
     """
 
     points: FloatArray
@@ -83,6 +84,7 @@ class Scan:
     outlier: np.ndarray
     view: np.ndarray
     viewpoints: FloatArray
+    origins: FloatArray
 
 
 def look_at_pose(eye: FloatArray, target: FloatArray, up_hint: FloatArray) -> FloatArray:
@@ -216,7 +218,7 @@ class TowerScanner:
         """
         cam = self.camera
         to_believed = np.asarray(believed_base, float) @ np.linalg.inv(true_base)
-        pts, clean, owners, outl, views = [], [], [], [], []
+        pts, clean, owners, outl, views, eyes = [], [], [], [], [], []
         for k, q in enumerate(np.atleast_2d(viewpoints)):
             pose = true_base @ rb.fk(np.asarray(q, float))
             p, ray, link = self.depth_points(pose)
@@ -230,6 +232,7 @@ class TowerScanner:
             owners.append(np.array([self.link_names[j] if 0 <= j < len(self.link_names) else "" for j in link]))
             outl.append(bad)
             views.append(np.full(len(p), k))
+            eyes.append(np.tile(pose[:3, 3], (len(p), 1)))
         rot, t = to_believed[:3, :3], to_believed[:3, 3]
         return Scan(
             points=np.concatenate(pts) @ rot.T + t,
@@ -238,6 +241,7 @@ class TowerScanner:
             outlier=np.concatenate(outl),
             view=np.concatenate(views),
             viewpoints=np.atleast_2d(np.asarray(viewpoints, float)),
+            origins=np.concatenate(eyes) @ rot.T + t,
         )
 
 
