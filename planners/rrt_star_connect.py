@@ -13,7 +13,8 @@ One iteration (Algorithm 1, lines 6–15), with trees A and B swapping roles eve
 
 1. Candidate ``x_rand``: in the BAS phase (no solution yet and fewer than ``bas_phase_iterations``
    iterations) tree A's beetle takes one BAS step and its best position is the candidate; otherwise a
-   uniform sample of the bounds (the other root with probability ``goal_bias``), or after the first
+   uniform sample of the bounds (the other root with probability ``goal_bias``;
+   the overridable ``_free_sampler`` hook draws the non-goal samples), or after the first
    solution (``informed``) a uniform sample of the informed ellipsoid.
 2. Node selection: the node of A minimizing O(x) among its ``objective_k`` nearest to ``x_rand``
    (``multi_constraint``), or A's nearest node.
@@ -48,6 +49,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
@@ -211,6 +213,23 @@ class RRTStarConnectCore(Planner):
     spaces: ClassVar[tuple[str, ...]] = ("task", "joint")
     name: ClassVar[str] = "rrt_star_connect_core"
 
+    def _free_sampler(self, problem: ProblemAPI) -> Callable[[np.random.Generator], State]:
+        """The sampling hook: draws the samples that are neither goal-biased nor informed.
+
+        The default is uniform over the bounds. Subclasses override it to change only the sampling
+        distribution (e.g. :mod:`towerbench.planners.learned`); the goal bias, the informed phase and the
+        rest of the search stay the same.
+
+        Args:
+            problem: The planning problem of this search (called once per :meth:`_solve`).
+
+        Returns:
+            A function of the search's random generator returning one state.
+        """
+        lower = np.asarray(problem.lower, dtype=float)
+        upper = np.asarray(problem.upper, dtype=float)
+        return lambda rng: rng.uniform(lower, upper)
+
     def _solve(
         self,
         problem: ProblemAPI,
@@ -253,6 +272,7 @@ class RRTStarConnectCore(Planner):
         bas_iters = int(p["bas_phase_iterations"])
         max_probes = int(p["max_probes"])
         probes: list[FloatArray] = []
+        free_sample = self._free_sampler(problem)
 
         caps = [c for c in (p["iter_max"], budget.max_iterations) if c is not None]
         max_iter = int(min(caps)) if caps else None
@@ -270,7 +290,7 @@ class RRTStarConnectCore(Planner):
         def uniform(other_root: State) -> State:
             if goal_bias > 0.0 and rng.random() < goal_bias:
                 return np.array(other_root, dtype=float)
-            return rng.uniform(lower, upper)
+            return free_sample(rng)
 
         def expand(tree: Tree, x_rand: State) -> int:
             sq = tree.sq_dists(x_rand)

@@ -1,6 +1,7 @@
 """``towerbench perf``: cost and agreement of the fast collision checker against the exact one.
 
-Usage: ``towerbench perf [n=34000] [uniform=5000] [edges=200] [regions=3,2,1] [seed=0] [full=1]``.
+Usage: ``towerbench perf [n=34000] [uniform=5000] [edges=200] [regions=3,2,1] [seed=0] [full=1]
+[planners=bbirrt,rrt_star_connect,ompl_rrt_connect,...] [planner_seeds=3] [planner_time=2.0] [exact=1]``.
 
 Tables (one section function each, so planner timings can be added alongside):
 
@@ -12,6 +13,9 @@ Tables (one section function each, so planner timings can be added alongside):
    ``n=34000`` per region (≥ 100,000 over the three regions) takes a few minutes.
 3. :func:`section_scaling` — fast-checker build time and µs/config against the number of primitives
    (regions 3, 2, 1 and the whole tower).
+4. :func:`section_planners` — planners side by side with the same (fast) checker on every query of each
+   region: median total and first-solution time, success, cost and cost relative to A*; bbirrt again
+   with the exact checker (no cost regression from the fast one).
 """
 
 from __future__ import annotations
@@ -32,7 +36,8 @@ from towerbench.types import BoolArray, FloatArray
 from towerbench.world import World
 
 DEFAULTS: dict[str, str] = {"n": "34000", "uniform": "5000", "edges": "200", "regions": "3,2,1", "seed": "0",
-                            "full": "1"}
+                            "full": "1", "planners": "bbirrt,rrt_star_connect,ompl_rrt_connect,ompl_rrt_star,"
+                            "ompl_bit_star,a_star", "planner_seeds": "3", "planner_time": "2.0", "exact": "1"}
 
 
 def uniform_configs(rng: np.random.Generator, n: int) -> FloatArray:
@@ -179,6 +184,60 @@ def section_scaling(
     return rows
 
 
+def _planner_trials(
+    world: World, name: str, queries: list[object], seeds: int, time_limit: float, collision: str
+) -> dict[str, float]:
+    from towerbench.planner import Budget, make_planner
+    from towerbench.problem import PlanningProblem
+
+    times, first, costs, ok = [], [], [], []
+    for q in queries:
+        for s in range(seeds):
+            prob = PlanningProblem(world, q, "task", collision=collision)  # type: ignore[arg-type]
+            rng = np.random.default_rng([s, q.id])  # type: ignore[attr-defined]
+            # stop at the first solution for the non-anytime bound; bbirrt's own iter_max applies if set
+            res = make_planner(name).solve(prob, Budget(time_limit=time_limit), rng)
+            times.append(res.time_s)
+            ok.append(res.success)
+            if res.success:
+                first.append(res.first_solution_time_s if res.first_solution_time_s is not None else res.time_s)
+                costs.append(100.0 * float(np.linalg.norm(np.diff(res.path, axis=0), axis=1).sum()))
+    return {
+        "time_ms": 1000 * float(np.median(times)),
+        "first_ms": 1000 * float(np.median(first)) if first else float("nan"),
+        "success": 100.0 * float(np.mean(ok)),
+        "cost_cm": float(np.mean(costs)) if costs else float("nan"),
+    }
+
+
+def section_planners(
+    worlds: dict[int, World], names: list[str], seeds: int, time_limit: float, exact: bool, out: TextIO
+) -> dict[tuple[int, str, str], dict[str, float]]:
+    """Table 4: planners side by side with the same checker, every query of each region.
+
+    Median total time and median time to first solution (ms), success (%), mean tool-tip cost (cm),
+    and the cost relative to A* on the same queries. With ``exact``, bbirrt is also run with the exact
+    checker to show that the fast checker costs nothing in path quality.
+    """
+    from towerbench.queries import load_queries
+
+    rows: dict[tuple[int, str, str], dict[str, float]] = {}
+    print(f"\n## Planners, task space, budget {time_limit:g} s, {seeds} seed(s) per query", file=out)
+    print(f"{'region':>6} {'planner':>18} {'checker':>7} {'time ms':>9} {'first ms':>9} {'SR %':>6} "
+          f"{'cost cm':>8} {'vs A*':>6}", file=out)
+    for r, world in worlds.items():
+        queries = load_queries(r)
+        runs = [(n, "fast") for n in names] + ([("bbirrt", "exact")] if exact else [])
+        region_rows = {(n, c): _planner_trials(world, n, queries, seeds, time_limit, c) for n, c in runs}
+        ref = region_rows.get(("a_star", "fast"), {}).get("cost_cm", float("nan"))
+        for (n, c), row in region_rows.items():
+            row["vs_a_star"] = row["cost_cm"] / ref if ref == ref else float("nan")
+            rows[(r, n, c)] = row
+            print(f"{r:>6} {n:>18} {c:>7} {row['time_ms']:>9.1f} {row['first_ms']:>9.1f} {row['success']:>6.1f} "
+                  f"{row['cost_cm']:>8.2f} {row['vs_a_star']:>6.3f}", file=out)
+    return rows
+
+
 def _parse(argv: Sequence[str]) -> dict[str, str]:
     opts = dict(DEFAULTS)
     for arg in argv:
@@ -219,6 +278,10 @@ def perf_main(argv: Sequence[str], out: TextIO | None = None) -> int:
             scenes["full tower"] = SceneData(tw.generate_tower(tw.default_tower_config()).primitives(),
                                              w0.base_pose, w0.margin, w0.self_margin)
         section_scaling(scenes, rng, out)
+        names = [p for p in opts["planners"].split(",") if p]
+        if names:
+            section_planners(worlds, names, int(opts["planner_seeds"]), float(opts["planner_time"]),
+                             opts["exact"] != "0", out)
     finally:
         for w in worlds.values():
             w.close()

@@ -250,6 +250,48 @@ class Correspondences:
     residuals: FloatArray
 
 
+class VisibleModel:
+    """Per-view front-facing subsets of a model cloud, each with its own KD-tree.
+
+    A depth camera never sees a back face; matching only front faces (``nᵀ(o − q) > 0`` for the view's
+    sensor position ``o``) removes the flange-thickness ambiguity of thin plates (a scan of one face shifted
+    by the thickness lies on the other face's plane). Visibility is decided once, at the pose the sensor
+    origins are given in (the believed pose); a few-centimetre pose error only changes faces seen at
+    grazing angles, which hold almost no scan points.
+
+    Args:
+        model: The model cloud.
+        origins: Sensor position of each scan point (scan frame).
+        transform: Pose at which visibility is evaluated.
+    """
+
+    def __init__(self, model: ModelCloud, origins: FloatArray, transform: FloatArray | None = None) -> None:
+        t = np.eye(4) if transform is None else transform
+        o = origins @ t[:3, :3].T + t[:3, 3]
+        eyes, self.view_of = np.unique(np.round(o, 9), axis=0, return_inverse=True)
+        self.model = model
+        self.subsets: list[np.ndarray] = []
+        self.trees: list[cKDTree] = []
+        for e in eyes:
+            idx = np.flatnonzero(np.einsum("ij,ij->i", model.normals, e - model.points) > 0)
+            self.subsets.append(idx)
+            self.trees.append(cKDTree(model.points[idx]))
+
+    def query(self, moved: FloatArray, gate: float) -> tuple[FloatArray, np.ndarray]:
+        """Distance and model index of the nearest visible model point of each moved scan point."""
+        dist = np.full(len(moved), np.inf)
+        idx = np.zeros(len(moved), dtype=np.int64)
+        for v, (sub, tree) in enumerate(zip(self.subsets, self.trees, strict=True)):
+            rows = np.flatnonzero(self.view_of == v)
+            if len(rows) == 0 or len(sub) == 0:
+                continue
+            d, i = tree.query(moved[rows], distance_upper_bound=gate, workers=-1)
+            ok = np.isfinite(d)
+            dist[rows[ok]] = d[ok]
+            idx[rows[ok]] = sub[i[ok]]
+        return dist, idx
+
+
 def find_correspondences(
     transform: FloatArray,
     src: FloatArray,
@@ -257,31 +299,24 @@ def find_correspondences(
     gate: float,
     k_mad: float | None,
     min_gate: float,
-    origins: FloatArray | None = None,
-    k: int = 6,
+    visible: VisibleModel | None = None,
 ) -> Correspondences:
-    """Nearest visible model point of each moved scan point, gated by distance and by the MAD of residuals.
+    """Nearest (visible) model point of each moved scan point, gated by distance and the MAD of residuals.
 
-    With ``origins`` (the sensor position of each scan point, same frame as ``src``), a model point is a
-    candidate only if its face looks toward the sensor, ``nᵀ(o − q) > 0``: a depth camera never sees a
-    back face, and this removes the flange-thickness ambiguity of thin plates (a scan of one face
-    shifted by the thickness lies on the other face's plane). Among the ``k`` nearest model points the
-    closest visible one is used. ``k_mad=None`` disables the MAD rule (coarse stages).
+    Args:
+        transform: Current scan → model transform.
+        src: Scan points.
+        model: Model cloud.
+        gate: Correspondences farther than this (m) are dropped.
+        k_mad: Residuals beyond ``k_mad`` robust sigmas are dropped; None disables the rule (coarse stages).
+        min_gate: The MAD gate never drops below this (m).
+        visible: Per-view visible model (its scan-point order must match ``src``); None searches all points.
     """
-    rot, tr = transform[:3, :3], transform[:3, 3]
-    moved = src @ rot.T + tr
-    if origins is None:
+    moved = src @ transform[:3, :3].T + transform[:3, 3]
+    if visible is None:
         dist, idx = model.tree.query(moved, distance_upper_bound=gate, workers=-1)
     else:
-        d_k, i_k = model.tree.query(moved, k=k, distance_upper_bound=gate, workers=-1)
-        o = origins @ rot.T + tr
-        valid = np.isfinite(d_k)
-        safe = np.where(valid, i_k, 0)
-        facing = np.einsum("nkj,nkj->nk", model.normals[safe], o[:, None, :] - model.points[safe]) > 0
-        d_k = np.where(valid & facing, d_k, np.inf)
-        j = np.argmin(d_k, axis=1)
-        dist = d_k[np.arange(len(moved)), j]
-        idx = safe[np.arange(len(moved)), j]
+        dist, idx = visible.query(moved, gate)
     ok = np.isfinite(dist)
     si, di = np.flatnonzero(ok), idx[ok]
     r = np.einsum("ij,ij->i", model.normals[di], moved[si] - model.points[di])
@@ -293,18 +328,37 @@ def find_correspondences(
 
 
 def _gauss_newton_step(
-    src: FloatArray, dst: FloatArray, normals: FloatArray, center: FloatArray, prior: FloatArray | None = None
+    src: FloatArray,
+    dst: FloatArray,
+    normals: FloatArray,
+    center: FloatArray,
+    scale: float | None = None,
+    max_step: float | None = None,
 ) -> FloatArray:
-    """Linearised minimiser of ``Σ (nᵀ(p + ω×(p−c) + τ − q))²`` (+ ``xᵀ diag(prior) x``) as a 4×4 motion."""
+    """Linearised minimiser of ``Σ w_i (nᵀ(p + ω×(p−c) + τ − q))²`` as a 4×4 motion.
+
+    Args:
+        src: Moved scan points.
+        dst: Their model points.
+        normals: Model normals.
+        center: Rotation centre (the points' centroid: decouples rotation from translation).
+        scale: Cauchy kernel width (m), weights ``1/(1 + (r/scale)²)``; None for plain least squares
+            (the paper's J, used once outliers are rejected).
+        max_step: Trust region: the step is scaled so no point within the cloud moves more than this.
+    """
     pc = src - center
     a = np.column_stack([np.cross(pc, normals), normals])  # d r / d (ω, τ)
-    b = -np.einsum("ij,ij->i", normals, src - dst)
-    h = a.T @ a
-    if prior is not None:
-        h = h + np.diag(prior)
-    # tiny damping keeps unobservable directions (a single plane) at zero instead of singular
-    h = h + np.eye(6) * 1e-9 * max(float(np.trace(h)), 1e-12)
-    x = np.linalg.solve(h, a.T @ b)
+    r = np.einsum("ij,ij->i", normals, src - dst)
+    w = np.ones(len(r)) if scale is None else 1.0 / (1.0 + (r / scale) ** 2)
+    h = (a * w[:, None]).T @ a
+    # Levenberg damping keeps unobservable directions (e.g. sliding along a lone leg) near zero
+    h = h + np.eye(6) * 1e-6 * max(float(np.trace(h)) / 6.0, 1e-12)
+    x = np.linalg.solve(h, -(a * w[:, None]).T @ r)
+    if max_step is not None:
+        reach = float(np.max(np.linalg.norm(pc, axis=1)))
+        move = float(np.linalg.norm(x[3:]) + np.linalg.norm(x[:3]) * reach)
+        if move > max_step:
+            x *= max_step / move
     out = np.eye(4)
     out[:3, :3] = Rotation.from_rotvec(x[:3]).as_matrix()
     out[:3, 3] = center - out[:3, :3] @ center + x[3:]
@@ -334,23 +388,26 @@ def point_to_plane_icp(
     t = np.eye(4) if init is None else np.asarray(init, float).copy()
     center = src.mean(axis=0)
     reach = float(np.max(np.linalg.norm(src - center, axis=1)))
+    vis = None if origins is None else VisibleModel(model, origins, t)
     iters = 0
     for gate in params.gates:
         k_mad = params.k_mad if gate <= params.mad_below else None
         for _ in range(params.max_iterations):
-            corr = find_correspondences(t, src, model, gate, k_mad, params.min_gate, origins)
+            corr = find_correspondences(t, src, model, gate, k_mad, params.min_gate, vis)
             if len(corr.src_index) < 6:
                 break
             moved = src[corr.src_index] @ t[:3, :3].T + t[:3, 3]
+            robust = k_mad is None
             step = _gauss_newton_step(
-                moved, model.points[corr.dst_index], model.normals[corr.dst_index], moved.mean(axis=0)
+                moved, model.points[corr.dst_index], model.normals[corr.dst_index], moved.mean(axis=0),
+                scale=gate / 4.0 if robust else None, max_step=gate / 4.0 if robust else None,
             )
             t = step @ t
             iters += 1
             ang = float(np.linalg.norm(Rotation.from_matrix(step[:3, :3]).as_rotvec()))
             if np.linalg.norm(step[:3, 3]) + ang * reach < params.tol:
                 break
-    corr = find_correspondences(t, src, model, params.gates[-1], params.k_mad, params.min_gate, origins)
+    corr = find_correspondences(t, src, model, params.gates[-1], params.k_mad, params.min_gate, vis)
     return t, corr, iters
 
 
@@ -430,7 +487,8 @@ def refine_owners(
     Each refined owner's corrected model is ``D_m`` applied to its nominal primitives.
     """
     params = params or RefineParams()
-    corr = find_correspondences(np.eye(4), points, model, icp.gates[-1], icp.k_mad, icp.min_gate, origins)
+    vis = None if origins is None else VisibleModel(model, origins)
+    corr = find_correspondences(np.eye(4), points, model, icp.gates[-1], icp.k_mad, icp.min_gate, vis)
     seen = model.owner[corr.dst_index]
     names, counts = np.unique(seen, return_counts=True)
     prior = np.r_[np.full(3, 1.0 / params.prior_r**2), np.full(3, 1.0 / params.prior_t**2)] * params.sigma_noise**2
@@ -441,11 +499,11 @@ def refine_owners(
         sub = model.subset(model.owner == name)
         sel = corr.src_index[seen == name]
         src = points[sel]
-        org = None if origins is None else origins[sel]
+        sub_vis = None if origins is None else VisibleModel(sub, origins[sel])
         center = sub.points.mean(axis=0)
         e = np.eye(4)  # E = inv(D): moves the scan points onto the nominal owner
         for _ in range(params.iterations):
-            c = find_correspondences(e, src, sub, icp.gates[-1], icp.k_mad, icp.min_gate, org)
+            c = find_correspondences(e, src, sub, icp.gates[-1], icp.k_mad, icp.min_gate, sub_vis)
             if len(c.src_index) < 6:
                 break
             moved = src[c.src_index] @ e[:3, :3].T + e[:3, 3]
@@ -550,12 +608,13 @@ def register_scan(
     t0 = time.perf_counter()
     model = sample_model(primitives, spacing, crop=scan_crop(points))
     init = np.eye(4) if init is None else np.asarray(init, float)
-    before = find_correspondences(init, points, model, 0.05, params.k_mad, params.min_gate, origins)
+    vis = None if origins is None else VisibleModel(model, origins, init)
+    before = find_correspondences(init, points, model, 0.05, params.k_mad, params.min_gate, vis)
     rmse_before = float(np.sqrt(np.mean(before.residuals**2)))
     coarse_t = init if coarse is None else coarse_align(points, model, init, origins, coarse)
     keep = voxel_downsample(points, params.voxel)
     t, _, iters = point_to_plane_icp(points[keep], model, coarse_t, params, None if origins is None else origins[keep])
-    corr = find_correspondences(t, points, model, params.gates[-1], params.k_mad, params.min_gate, origins)
+    corr = find_correspondences(t, points, model, params.gates[-1], params.k_mad, params.min_gate, vis)
     rmse_after = float(np.sqrt(np.mean(corr.residuals**2)))
     corrections: dict[str, FloatArray] = {}
     rmse_refined = math.nan
@@ -595,7 +654,8 @@ def _refined_rmse(
     origins: FloatArray | None,
 ) -> tuple[float, np.ndarray]:
     cm = corrected_model(model, corrections)
-    c = find_correspondences(np.eye(4), moved, cm, params.gates[-1], params.k_mad, params.min_gate, origins)
+    vis = None if origins is None else VisibleModel(cm, origins)
+    c = find_correspondences(np.eye(4), moved, cm, params.gates[-1], params.k_mad, params.min_gate, vis)
     return float(np.sqrt(np.mean(c.residuals**2))), c.src_index
 
 

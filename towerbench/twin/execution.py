@@ -1,0 +1,300 @@
+"""Simulated execution of a planned joint path on the digital twin (the paper's §4.2, in simulation).
+
+1. **Time parameterisation.** The dense joint path is time-parameterised under the joint velocity and
+   acceleration limits (``VELOCITY_LIMITS``, ``ACCEL_LIMITS``) with TOPP-RA (``toppra``: time-optimal
+   along the path, a cubic spline through the path knots with zero end velocities).
+2. **Execution.** In the world's own PyBullet client, a second copy of the robot is loaded from the world's
+   URDF with ``URDF_USE_INERTIA_FROM_FILE`` and gravity on (the planning copy is parked far away for the
+   duration and put back afterwards). Each arm joint runs PyBullet ``POSITION_CONTROL`` toward the
+   trajectory's position and velocity with the URDF effort limit as the maximum force and the velocity
+   limit as ``maxVelocity``; the simulation steps at 240 Hz.
+3. **Monitoring**, after every step, on the *measured* joint state:
+
+   * contact: ``getContactPoints`` between the arm links (link1–link6, tool) and the tower with a
+     distance ``<= contact_tol`` (0 = touching): a real arm would hit the steel;
+   * singularity: Yoshikawa manipulability below ``singular_fraction · C_MAX`` (default 0.05): near a
+     singular configuration a real arm loses controllability (joint rates blow up for small task-space
+     motions, which the paper's Test B executions suffered);
+   * tracking: the largest joint error ``|q_ref − q|`` above ``tracking_tol`` (rad).
+
+   The first violation ends the run and is the reason.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from towerbench import robot as rb
+from towerbench._quiet import quiet_stdout
+from towerbench.errors import ConfigError
+from towerbench.robot.mdh import EFFORT_LIMITS
+from towerbench.types import FloatArray
+from towerbench.world import World, _matrix_to_quat
+
+log = logging.getLogger(__name__)
+
+#: Simulation rate (Hz).
+SIM_HZ = 240.0
+#: Default singularity threshold as a fraction of ``C_MAX``.
+SINGULAR_FRACTION = 0.05
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A time-parameterised joint trajectory sampled at the simulation rate."""
+
+    t: FloatArray
+    q: FloatArray
+    qd: FloatArray
+    qdd: FloatArray
+
+    @property
+    def duration(self) -> float:
+        """Duration (s)."""
+        return float(self.t[-1])
+
+
+@dataclass
+class ExecutionResult:
+    """Outcome of :func:`execute_path`.
+
+    Attributes:
+        success: The arm reached the goal without contact, singularity or tracking failure.
+        reason: ``"ok"``, ``"contact"``, ``"singular"``, ``"tracking"`` or ``"goal_not_reached"``.
+        max_tracking_error: Largest joint tracking error seen (rad).
+        min_manipulability: Smallest manipulability of the measured configurations.
+        duration: Duration of the time-parameterised trajectory (s).
+        executed_time: Simulated time until the end or the failure (s).
+        final_error: Largest joint error to the goal at the end (rad).
+        path_s: Normalised arc length (0..1) of the planned path's points.
+        path_manipulability: Manipulability along the planned path (the paper's Fig. 8b curve).
+        contact: ``(arm link, tower member)`` of the first contact, if any.
+        fail_time: Simulated time of the failure (s), if any.
+    """
+
+    success: bool
+    reason: str
+    max_tracking_error: float
+    min_manipulability: float
+    duration: float
+    executed_time: float
+    final_error: float
+    path_s: FloatArray = field(repr=False)
+    path_manipulability: FloatArray = field(repr=False)
+    contact: tuple[str, str] | None = None
+    fail_time: float | None = None
+
+
+def path_arclength(joints: FloatArray) -> FloatArray:
+    """Normalised cumulative joint-space arc length (0..1) of a joint path."""
+    joints = np.atleast_2d(joints)
+    seg = np.linalg.norm(np.diff(joints, axis=0), axis=1)
+    s = np.r_[0.0, np.cumsum(seg)]
+    return s / s[-1] if s[-1] > 0 else np.linspace(0.0, 1.0, len(joints))
+
+
+def manipulability_profile(joints: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``(s, C(q))`` along a joint path (normalised arc length, Yoshikawa manipulability)."""
+    joints = np.atleast_2d(np.asarray(joints, float))
+    return path_arclength(joints), np.asarray(rb.manipulability(joints), float)
+
+
+def time_parameterize(
+    joints: FloatArray,
+    vmax: FloatArray | None = None,
+    amax: FloatArray | None = None,
+    dt: float = 1.0 / SIM_HZ,
+    max_knots: int = 400,
+) -> Trajectory:
+    """Time-optimal parameterisation of a joint path under velocity and acceleration limits (TOPP-RA).
+
+    Args:
+        joints: Dense joint path ``(n, 6)``.
+        vmax: Joint velocity limits (rad/s); default ``VELOCITY_LIMITS``.
+        amax: Joint acceleration limits (rad/s²); default ``ACCEL_LIMITS``.
+        dt: Output sampling step (s).
+        max_knots: The spline goes through at most this many path points (uniform in arc length, ends kept).
+    """
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
+
+    joints = np.atleast_2d(np.asarray(joints, float))
+    vmax = rb.VELOCITY_LIMITS if vmax is None else np.asarray(vmax, float)
+    amax = rb.ACCEL_LIMITS if amax is None else np.asarray(amax, float)
+    s = path_arclength(joints)
+    keep = np.r_[0, np.flatnonzero(np.diff(s) > 1e-9) + 1]
+    joints, s = joints[keep], s[keep]
+    if len(joints) < 2:
+        q = np.repeat(joints[:1], 2, axis=0)
+        z = np.zeros_like(q)
+        return Trajectory(np.array([0.0, dt]), q, z, z)
+    if len(joints) > max_knots:
+        idx = np.unique(np.searchsorted(s, np.linspace(0.0, 1.0, max_knots)).clip(0, len(s) - 1))
+        joints, s = joints[idx], s[idx]
+    path = toppra.SplineInterpolator(s, joints, bc_type="clamped")
+    vel = toppra.constraint.JointVelocityConstraint(np.column_stack([-vmax, vmax]))
+    acc = toppra.constraint.JointAccelerationConstraint(np.column_stack([-amax, amax]))
+    grid = np.linspace(0.0, 1.0, max(100, min(2000, 2 * len(s))))
+    algo = toppra.algorithm.TOPPRA([vel, acc], path, gridpoints=grid, parametrizer="ParametrizeConstAccel")
+    traj = algo.compute_trajectory(0.0, 0.0)
+    if traj is None:
+        raise ConfigError("time parameterisation failed (TOPP-RA found no feasible profile)")
+    t = np.arange(0.0, traj.duration + dt, dt)
+    t[-1] = min(t[-1], traj.duration)
+    return Trajectory(t, traj(t), traj(t, 1), traj(t, 2))
+
+
+@dataclass(frozen=True)
+class ExecutionParams:
+    """Limits and gains of the simulated execution.
+
+    Attributes:
+        singular_fraction: Manipulability threshold as a fraction of ``C_MAX``.
+        tracking_tol: Largest allowed joint tracking error (rad).
+        contact_tol: Contact when an arm link is within this distance of the tower (m; 0 = touching).
+        goal_tol: Largest joint error to the goal after settling (rad).
+        settle_time: Time the final target is held after the trajectory (s).
+        position_gain: PyBullet position gain.
+        velocity_gain: PyBullet velocity gain.
+        gravity: Gravity along world ``-z`` (m/s²).
+    """
+
+    singular_fraction: float = SINGULAR_FRACTION
+    tracking_tol: float = 0.02
+    contact_tol: float = 0.0
+    goal_tol: float = 0.005
+    settle_time: float = 0.5
+    position_gain: float = 0.3
+    velocity_gain: float = 1.0
+    gravity: float = 9.81
+
+
+def execute_path(
+    world: World,
+    joints: FloatArray,
+    params: ExecutionParams | None = None,
+    trajectory: Trajectory | None = None,
+) -> ExecutionResult:
+    """Time-parameterise and execute a joint path in ``world``'s PyBullet client, monitoring it.
+
+    Args:
+        world: The (registered) world; its client is used and restored afterwards.
+        joints: Dense joint path ``(n, 6)`` (e.g. ``problem.path_joints(path)``).
+        params: Execution settings.
+        trajectory: A ready trajectory (skips the time parameterisation).
+    """
+    params = params or ExecutionParams()
+    joints = np.atleast_2d(np.asarray(joints, float))
+    s, manip = manipulability_profile(joints)
+    traj = trajectory or time_parameterize(joints)
+    threshold = params.singular_fraction * rb.C_MAX
+    c = world.client
+    pb = _pybullet()
+    far = [1000.0, 1000.0, 1000.0]
+    c.resetBasePositionAndOrientation(world.robot_id, far, [0.0, 0.0, 0.0, 1.0])
+    with quiet_stdout():
+        rid = c.loadURDF(
+            str(world.spec.robot_urdf),
+            basePosition=world.mount_pose[:3, 3].tolist(),
+            baseOrientation=_matrix_to_quat(world.mount_pose[:3, :3]).tolist(),
+            useFixedBase=True,
+            flags=pb.URDF_USE_INERTIA_FROM_FILE,
+        )
+    try:
+        return _run(world, rid, traj, s, manip, threshold, params)
+    finally:
+        c.removeBody(rid)
+        c.setGravity(0.0, 0.0, 0.0)
+        c.resetBasePositionAndOrientation(
+            world.robot_id, world.mount_pose[:3, 3].tolist(), _matrix_to_quat(world.mount_pose[:3, :3]).tolist()
+        )
+
+
+def _pybullet():  # noqa: ANN202 - the module
+    with quiet_stdout():
+        import pybullet
+    return pybullet
+
+
+def _run(
+    world: World,
+    rid: int,
+    traj: Trajectory,
+    s: FloatArray,
+    manip: FloatArray,
+    threshold: float,
+    params: ExecutionParams,
+) -> ExecutionResult:
+    c = world.client
+    pb = _pybullet()
+    infos = [c.getJointInfo(rid, j) for j in range(c.getNumJoints(rid))]
+    joints = {info[1].decode(): j for j, info in enumerate(infos)}
+    names = {j: info[12].decode() for j, info in enumerate(infos)}
+    idx = [joints[n] for n in rb.JOINT_NAMES]
+    arm = {joints_link for joints_link, n in names.items() if n in rb.ARM_LINKS}
+    c.setGravity(0.0, 0.0, -params.gravity)
+    c.setTimeStep(1.0 / SIM_HZ)
+    for j, q in zip(idx, traj.q[0], strict=True):
+        c.resetJointState(rid, j, float(q), 0.0)
+    vmax = rb.VELOCITY_LIMITS
+    n_ref = len(traj.t)
+    n_total = n_ref + int(math.ceil(params.settle_time * SIM_HZ))
+    max_err = 0.0
+    min_m = math.inf
+    reason, contact, fail_t = "ok", None, None
+    q_meas = traj.q[0]
+    k = 0
+    for k in range(n_total):
+        i = min(k, n_ref - 1)
+        q_ref, qd_ref = traj.q[i], (traj.qd[i] if k < n_ref else np.zeros(6))
+        for a, j in enumerate(idx):
+            c.setJointMotorControl2(
+                rid, j, pb.POSITION_CONTROL, targetPosition=float(q_ref[a]), targetVelocity=float(qd_ref[a]),
+                force=float(EFFORT_LIMITS[a]), maxVelocity=float(vmax[a]),
+                positionGain=params.position_gain, velocityGain=params.velocity_gain,
+            )
+        c.stepSimulation()
+        q_meas = np.array([st[0] for st in c.getJointStates(rid, idx)])
+        err = float(np.max(np.abs(q_meas - q_ref)))
+        max_err = max(max_err, err)
+        m = float(rb.manipulability(q_meas))
+        min_m = min(min_m, m)
+        hits = [
+            p for p in c.getContactPoints(rid, world.tower_id) if p[3] in arm and p[8] <= params.contact_tol
+        ]
+        if hits:
+            reason = "contact"
+            contact = (names[hits[0][3]], world.member_of_link.get(hits[0][4], "tower_base"))
+        elif m < threshold:
+            reason = "singular"
+        elif err > params.tracking_tol:
+            reason = "tracking"
+        if reason != "ok":
+            fail_t = (k + 1) / SIM_HZ
+            break
+    final_err = float(np.max(np.abs(q_meas - traj.q[-1])))
+    if reason == "ok" and final_err > params.goal_tol:
+        reason = "goal_not_reached"
+    res = ExecutionResult(
+        success=reason == "ok",
+        reason=reason,
+        max_tracking_error=max_err,
+        min_manipulability=min_m,
+        duration=traj.duration,
+        executed_time=(k + 1) / SIM_HZ,
+        final_error=final_err,
+        path_s=s,
+        path_manipulability=manip,
+        contact=contact,
+        fail_time=fail_t,
+    )
+    log.info(
+        "execution: %s (max tracking %.4f rad, min manipulability %.4g, duration %.2f s)",
+        res.reason, res.max_tracking_error, res.min_manipulability, res.duration,
+    )
+    return res
