@@ -32,6 +32,8 @@ commands:
   leaderboard   results=<DIR> [out=<DIR>]: aggregate results.jsonl files into tables and plots
   gen-queries   region=<N> [n=<count>] [seed=<s>]: regenerate a frozen query set (maintainers)
   planners      list registered planners
+  register      region=<N> [seed=<s>] [out=<DIR>]: simulated scan + PL-ICP registration of the digital twin
+  execute       region=1 query=<test_a|test_b|k> planner=<name>: plan, then execute in simulation
 """
 
 
@@ -130,6 +132,8 @@ COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "planners": _cmd_planners,
     "train": _cmd_optional("towerbench.envs.train", "train_main"),
     "perf": _cmd_optional("towerbench.bench.perf", "perf_main"),
+    "register": _cmd_optional("towerbench.twin.cli", "register_main"),
+    "execute": _cmd_optional("towerbench.twin.cli", "execute_main"),
 }
 
 

@@ -5,8 +5,8 @@ so its paths are refined toward the shortest) with a time budget on the *trainin
 region — the Gym env's split, every fourth query held out (:func:`towerbench.envs.tower_arm.split_queries`)
 — and fits :func:`towerbench.planners.learned_model.fit_sampler_model` to the successful paths::
 
-    towerbench train-sampler [out=assets/models/learned_sampler.npz] [seed=0] [runs=4] [time_limit=3.0]
-        [planner=bbirrt] [regions=[1,2,3]] [max_components=8] [max_queries=null]
+    towerbench train-sampler [out=assets/models/learned_sampler.npz] [seed=0] [runs=4] [iterations=100]
+        [time_limit=20.0] [planner=bbirrt] [regions=[1,2,3]] [max_components=8] [max_queries=null] [straight=false]
 
 Evaluation (:func:`evaluate_main`) compares ``learned`` with ``rrt_star_connect`` (the same planner with
 uniform sampling) on the *held-out* queries, stopping at the first solution, with paired seeds::
@@ -46,11 +46,13 @@ TRAIN_DEFAULTS: dict[str, Any] = {
     "out": None,  # None: the packaged assets/models/learned_sampler.npz
     "seed": 0,
     "runs": 4,
-    "time_limit": 3.0,
+    "iterations": 100,  # iteration cap per reference run: the run, hence the model, does not depend on CPU speed
+    "time_limit": 20.0,  # safety cap per reference run (s); a run stopped by it makes training timing-dependent
     "planner": "bbirrt",
     "regions": [1, 2, 3],
     "max_components": 8,
     "max_queries": None,  # cap of training queries per region (None: all); for quick tests
+    "straight": False,  # also learn from straight-line-free queries (their paths only say "the straight line")
 }
 EVAL_DEFAULTS: dict[str, Any] = {
     "model": None,
@@ -88,9 +90,20 @@ def _problems(world: World, region: int, queries: Sequence[Query]) -> list[tuple
 
 
 def collect_paths(
-    planner: Planner, regions: Sequence[int], runs: int, time_limit: float, seed: int, max_queries: int | None = None
+    planner: Planner,
+    regions: Sequence[int],
+    runs: int,
+    time_limit: float,
+    seed: int,
+    max_queries: int | None = None,
+    straight: bool = False,
+    iterations: int | None = None,
 ) -> tuple[dict[str, list], dict[str, np.ndarray], dict[str, Any]]:
     """Run ``planner`` on the training queries; successful paths per region.
+
+    Queries whose straight line is free are skipped unless ``straight``: their shortest path is the
+    segment itself, which the planner finds without help, and they would drown the detours that the
+    sampler is there to learn.
 
     Returns:
         ``(paths, shoulders, info)``: region key → ``[(start, goal, path)]``, region key → bounds centre,
@@ -99,10 +112,12 @@ def collect_paths(
     paths: dict[str, list] = {}
     shoulders: dict[str, np.ndarray] = {}
     info: dict[str, Any] = {"training_queries": {}, "successes": {}, "trials": {}, "query_set_sha256": {}}
-    budget = Budget(time_limit=float(time_limit))
+    budget = Budget(time_limit=float(time_limit), max_iterations=iterations)
     for region in regions:
         key = str(region)
         train = query_split(load_queries(region), "train")
+        if not straight:
+            train = [q for q in train if not q.straight_line_free]
         if max_queries is not None:
             train = train[: int(max_queries)]
         info["query_set_sha256"][key] = queries_hash(json.loads(query_file(region).read_text())["queries"])
@@ -136,7 +151,8 @@ def train_sampler(argv: Sequence[str]) -> tuple[SamplerModel, Path, float]:
     if "task" not in planner.spaces:
         raise ConfigError(f"reference planner {o['planner']!r} must support the task space")
     paths, shoulders, info = collect_paths(
-        planner, regions, int(o["runs"]), float(o["time_limit"]), int(o["seed"]), o["max_queries"]
+        planner, regions, int(o["runs"]), float(o["time_limit"]), int(o["seed"]), o["max_queries"],
+        bool(o["straight"]), None if o["iterations"] is None else int(o["iterations"]),
     )
     metadata = {
         **info,
@@ -146,8 +162,10 @@ def train_sampler(argv: Sequence[str]) -> tuple[SamplerModel, Path, float]:
         "planner": str(o["planner"]),
         "planner_params": {k: v for k, v in planner.params.items() if isinstance(v, (int, float, str, bool))},
         "time_limit_s": float(o["time_limit"]),
+        "iterations": o["iterations"],
         "space": "task",
         "split": "train = all but every fourth query (ids 3, 7, 11, ...)",
+        "straight_line_free_queries_used": bool(o["straight"]),
         "towerbench_version": __version__,
     }
     model = fit_sampler_model(
@@ -179,37 +197,61 @@ def evaluate(argv: Sequence[str]) -> tuple[list[dict[str, Any]], dict[str, Any]]
     }
     budget = Budget(time_limit=float(o["time_limit"]), stop_at_first=True)
     rows = []
+    pooled: dict[str, list] = {name: [] for name in planners}
     for region in [int(r) for r in o["regions"]]:
         test = query_split(load_queries(region), "test")
         with World(region) as world:
             problems = _problems(world, region, test)
+            by_planner: dict[str, list] = {}
             for name, planner in planners.items():
-                times, costs, iters, ok = [], [], [], 0
+                per_query = {}
                 for q, problem in problems:
-                    for run in range(int(o["seeds"])):
-                        res = planner.solve(problem, budget, trial_rng(o["seed"], region, q.id, run))
-                        iters.append(res.iterations)
-                        if res.success:
-                            ok += 1
-                            times.append(float(res.first_solution_time_s))
-                            costs.append(float(res.cost))
-                        else:
-                            times.append(math.inf)  # censored at the budget: counts as slower than any success
-                n = len(times)
-                rows.append(
-                    {
-                        "region": region,
-                        "planner": name,
-                        "queries": [q.id for q, _ in problems],
-                        "trials": n,
-                        "success": ok / n if n else math.nan,
-                        "median_first_s": statistics.median(times) if n else math.nan,
-                        "median_cost_m": statistics.median(costs) if costs else math.nan,
-                        "median_iterations": statistics.median(iters) if iters else math.nan,
-                    }
-                )
+                    per_query[q.id] = [
+                        planner.solve(problem, budget, trial_rng(o["seed"], region, q.id, run))
+                        for run in range(int(o["seeds"]))
+                    ]
+                    rows.append(_row(region, str(q.id), name, per_query[q.id]))
+                by_planner[name] = [r for rs in per_query.values() for r in rs]
+                pooled[name] += by_planner[name]
+            for name in planners:
+                rows.append(_row(region, "all", name, by_planner[name], by_planner["rrt_star_connect"]))
                 log.info("%s", rows[-1])
+    for name in planners:
+        rows.append(_row("all", "all", name, pooled[name], pooled["rrt_star_connect"]))
+        log.info("%s", rows[-1])
     return rows, o
+
+
+def _row(
+    region: int | str, query: str, planner: str, results: list, baseline: list | None = None
+) -> dict[str, Any]:
+    """Summary of one group of trials; a failure's first-solution time is +inf (slower than any success).
+
+    With ``baseline`` (the same trials, paired by seed, of ``rrt_star_connect``), ``p_time`` is the
+    two-sided Wilcoxon signed-rank p-value of the paired first-solution times (failures at the budget).
+    """
+    times = [float(r.first_solution_time_s) if r.success else math.inf for r in results]
+    costs = [float(r.cost) for r in results if r.success]
+    n = len(results)
+    p_time = math.nan
+    if baseline is not None and results is not baseline and n >= 6:
+        from scipy.stats import wilcoxon
+
+        def capped(rs: list) -> np.ndarray:
+            return np.array([r.first_solution_time_s if r.success else r.time_s for r in rs], dtype=float)
+
+        p_time = float(wilcoxon(capped(results), capped(baseline)).pvalue)
+    return {
+        "region": region,
+        "query": query,
+        "planner": planner,
+        "trials": n,
+        "success": sum(r.success for r in results) / n if n else math.nan,
+        "median_first_s": statistics.median(times) if n else math.nan,
+        "median_cost_m": statistics.median(costs) if costs else math.nan,
+        "median_iterations": float(statistics.median([r.iterations for r in results])) if n else math.nan,
+        "p_time": p_time,
+    }
 
 
 def _fmt(x: float, digits: int) -> str:
@@ -231,20 +273,23 @@ def write_table(rows: list[dict[str, Any]], o: dict[str, Any], argv: Sequence[st
         "Held-out queries: every fourth query of each region (ids 3, 7, 11, …), never seen in training.",
         "Median first-solution time counts a failure as slower than any success; cost is the median",
         "task-space path length of the successful trials (m). Times include nothing but the search",
-        "(the dense re-check is excluded).",
+        "(the dense re-check is excluded). Paired p: two-sided Wilcoxon signed-rank test of `learned`'s",
+        "first-solution times against `rrt_star_connect`'s on the same seeds (a failure counts its full run time).",
         "",
         f"Model: sha256 `{model.content_hash[:16]}…`, reference planner `{model.metadata.get('planner')}`, "
         f"towerbench {__version__}.",
         "",
-        "| region | held-out queries | planner | trials | success | median t_first (s) | median cost (m) |"
-        " median iterations |",
-        "|---|---|---|---|---|---|---|---|",
+        "| region | held-out query | planner | trials | success | median t_first (s) | median cost (m) |"
+        " median iterations | paired p (t_first) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        query = "**all**" if r["query"] == "all" else r["query"]
+        region = "**all**" if r["region"] == "all" else r["region"]
         lines.append(
-            f"| {r['region']} | {', '.join(map(str, r['queries']))} | `{r['planner']}` | {r['trials']} | "
+            f"| {region} | {query} | `{r['planner']}` | {r['trials']} | "
             f"{100 * r['success']:.0f} % | {_fmt(r['median_first_s'], 3)} | {_fmt(r['median_cost_m'], 3)} | "
-            f"{_fmt(float(r['median_iterations']), 0)} |"
+            f"{_fmt(float(r['median_iterations']), 0)} | {_fmt(r['p_time'], 3)} |"
         )
     lines += ["", "Produced by:", "", "```", cmd, "```", ""]
     path.parent.mkdir(parents=True, exist_ok=True)

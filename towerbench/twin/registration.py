@@ -20,8 +20,9 @@ Normals and correspondences used for the RMSE: ``n_i`` is the exact unit normal 
 holds ``P_ji`` (the paper attaches ``n_i`` to the physical cloud; at convergence the two coincide up to
 the scan's normal-estimation noise, which the exact model normal avoids). The RMSE is
 ``sqrt(1/N Σ (n_iᵀ(R P_i + t − P_ji))²)`` over the N correspondences kept by the rejection rule. "Before"
-is evaluated at the initial (believed, identity) transform with the same MAD rule inside a fixed 50 mm
-gate; "after" at the final transform with the final iteration's kept set.
+is evaluated at the initial (believed, identity) transform over every correspondence inside a fixed
+50 mm gate (no MAD rule: it would hide the misalignment); "after" at the final transform with the final
+iteration's kept set (5 mm gate and the 3-sigma MAD rule, which also removes the simulated outliers).
 """
 
 from __future__ import annotations
@@ -41,6 +42,8 @@ from towerbench.types import FloatArray
 
 log = logging.getLogger(__name__)
 
+#: Distance gate (m) of the correspondences behind the "before" RMSE (no MAD rule there).
+BEFORE_GATE = 0.05
 #: Default sampling step of the model surfaces (m).
 MODEL_SPACING = 0.003
 
@@ -609,7 +612,7 @@ def register_scan(
     model = sample_model(primitives, spacing, crop=scan_crop(points))
     init = np.eye(4) if init is None else np.asarray(init, float)
     vis = None if origins is None else VisibleModel(model, origins, init)
-    before = find_correspondences(init, points, model, 0.05, params.k_mad, params.min_gate, vis)
+    before = find_correspondences(init, points, model, BEFORE_GATE, None, params.min_gate, vis)
     rmse_before = float(np.sqrt(np.mean(before.residuals**2)))
     coarse_t = init if coarse is None else coarse_align(points, model, init, origins, coarse)
     keep = voxel_downsample(points, params.voxel)
