@@ -198,7 +198,8 @@ class PlanningProblem:
             n = max(1, math.ceil(float(self.sweep(b - a)[0]) / max_sweep))
             t = np.linspace(0.0, 1.0, n + 1)[:, None]
             return a + t * (b - a)
-        # task space: sample the segment, refine where IK moves the arm too far per step
+        # task space: sample the segment, refine where IK moves the arm too far per step; one IK call
+        # per round, vectorized subdivision (segments needing k parts get k-1 new samples)
         n = max(1, math.ceil(float(np.linalg.norm(b - a)) / max_sweep))
         t = np.linspace(0.0, 1.0, n + 1)
         for _ in range(6):
@@ -206,16 +207,16 @@ class PlanningProblem:
             if np.isnan(qs).any():
                 self.n_ik_failures += 1
                 return None
-            s = self.sweep(np.diff(qs, axis=0))
-            k = np.ceil(s / max_sweep).astype(int)
+            k = np.ceil(self.sweep(np.diff(qs, axis=0)) / max_sweep).astype(int)
             if (k <= 1).all():
                 return qs
-            if (np.diff(t)[k > 1] < 1e-7).any():  # IK jumps: branch discontinuity
+            dt = np.diff(t)
+            if (dt[k > 1] < 1e-7).any():  # IK jumps: branch discontinuity
                 return None
-            parts = [t[:1]]
-            for i in range(len(k)):
-                parts.append(np.linspace(t[i], t[i + 1], max(1, k[i]) + 1)[1:])
-            t = np.concatenate(parts)
+            k = np.maximum(k, 1)
+            seg = np.repeat(np.arange(len(k)), k)
+            frac = (np.arange(len(seg)) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
+            t = np.append(t[seg] + frac * dt[seg], 1.0)
         return None
 
     def _configs_free(self, qs: FloatArray, chunk: int = 32) -> bool:

@@ -198,10 +198,27 @@ def within_limits(q: FloatArray, tol: float = 1e-12) -> BoolArray:
     return np.all((q >= JOINT_LOWER - tol) & (q <= JOINT_UPPER + tol), axis=-1)
 
 
+def _rot_x(a: float) -> FloatArray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _rot_z(th: FloatArray) -> FloatArray:
+    c, s = np.cos(th), np.sin(th)
+    out = np.zeros(np.shape(th) + (3, 3))
+    out[..., 0, 0] = c
+    out[..., 0, 1] = -s
+    out[..., 1, 0] = s
+    out[..., 1, 1] = c
+    out[..., 2, 2] = 1.0
+    return out
+
+
 def _rot_03(q1: FloatArray, q2: FloatArray, q3: FloatArray) -> FloatArray:
-    z = np.zeros(np.shape(q1))
-    q = np.stack([q1, q2, q3, z, z, z], axis=-1)
-    return fk_frames(q)[..., 3, :3, :3]
+    """R_03 = Π RotX(α_{i-1}) RotZ(θ_i + offset_i) over joints 1..3 (rotations only: cheap)."""
+    r = _rot_x(MDH_ALPHA[0]) @ _rot_z(q1 + MDH_OFFSET[0])
+    r = r @ _rot_x(MDH_ALPHA[1]) @ _rot_z(q2 + MDH_OFFSET[1])
+    return r @ _rot_x(MDH_ALPHA[2]) @ _rot_z(q3 + MDH_OFFSET[2])
 
 
 def ik(pose: FloatArray) -> tuple[FloatArray, BoolArray]:
@@ -216,10 +233,14 @@ def ik(pose: FloatArray) -> tuple[FloatArray, BoolArray]:
         angles by 2 pi. Unreachable branches are NaN. At a wrist singularity ``theta4 = 0`` is chosen; at a
         shoulder singularity (wrist centre on axis 1) ``theta1 = 0``.
     """
+    return _ik_branches(pose, np.arange(N_BRANCHES))
+
+
+def _ik_branches(pose: FloatArray, bits: FloatArray) -> tuple[FloatArray, BoolArray]:
+    """:func:`ik` restricted to the branch indices ``bits`` (shape ``(B,)``): ``(..., B, 6)``, ``(..., B)``."""
     pose = np.asarray(pose, dtype=np.float64)
     r06 = pose[..., :3, :3]
     pw = pose[..., :3, 3] - (WRIST_TO_FLANGE + TOOL_LENGTH) * r06[..., :, 2]
-    bits = np.arange(N_BRANCHES)
     b_sh = (bits & 1).astype(bool)
     b_el = (bits & 2).astype(bool)
     b_wr = (bits & 4).astype(bool)
@@ -267,8 +288,8 @@ def ik_branch(pose: FloatArray, branch: int) -> tuple[FloatArray, BoolArray]:
     """One analytic IK branch (0..7, see module docstring): ``(q (..., 6), ok (...))``."""
     if not 0 <= branch < N_BRANCHES:
         raise ValueError(f"branch must be in 0..7, got {branch}")
-    q, valid = ik(pose)
-    return q[..., branch, :], valid[..., branch]
+    q, valid = _ik_branches(pose, np.array([branch]))
+    return q[..., 0, :], valid[..., 0]
 
 
 def branch_of(q: FloatArray) -> FloatArray:
