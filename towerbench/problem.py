@@ -17,6 +17,7 @@ holds; if IK jumps (a branch discontinuity near a singularity) the motion is inv
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -24,6 +25,7 @@ import numpy as np
 from towerbench import robot as rb
 from towerbench.errors import ConfigError, InvalidStateError
 from towerbench.queries import Query, get_query
+from towerbench.robot.ik_compiled import ik_branch_compiled
 from towerbench.types import BoolArray, FloatArray, State
 from towerbench.world import World
 
@@ -129,9 +131,8 @@ class PlanningProblem:
         t = np.broadcast_to(np.eye(4), (len(positions), 4, 4)).copy()
         t[:, :3, :3] = self._tool_rot_base
         t[:, :3, 3] = p_base
-        q, ok = rb.ik_branch(t, self.query.branch)
-        q = np.array(q, float)
-        q[~np.asarray(ok, bool)] = np.nan
+        q, ok = ik_branch_compiled(t, self.query.branch)
+        q[~ok] = np.nan
         return q
 
     def validate(self) -> None:
@@ -226,7 +227,7 @@ class PlanningProblem:
             self.n_config_checks += self._checker.n_checks - before
             return free
         # ends first, then bisect inward, in batches: collisions are found early on average
-        order = np.asarray(_bisection_order(len(qs)))
+        order = _bisection_order(len(qs))
         w = self._world
         for k in range(0, len(order), chunk):
             idx = order[k : k + chunk]
@@ -315,24 +316,28 @@ class PlanningProblem:
         return self._world
 
 
-def _bisection_order(n: int) -> list[int]:
-    """Indices 0..n-1 in van der Corput-like order: ends first, then midpoints recursively."""
+@functools.lru_cache(maxsize=4096)
+def _bisection_order(n: int) -> np.ndarray:
+    """Indices 0..n-1, ends first, then midpoints recursively (read-only, cached per ``n``)."""
     if n <= 2:
-        return list(range(n))
-    order = [0, n - 1]
-    seen = {0, n - 1}
-    segs = [(0, n - 1)]
-    while segs:
-        nxt = []
-        for lo, hi in segs:
-            if hi - lo > 1:
-                m = (lo + hi) // 2
-                if m not in seen:
-                    order.append(m)
-                    seen.add(m)
-                nxt += [(lo, m), (m, hi)]
-        segs = nxt
-    return order
+        order = list(range(n))
+    else:
+        order = [0, n - 1]
+        seen = {0, n - 1}
+        segs = [(0, n - 1)]
+        while segs:
+            nxt = []
+            for lo, hi in segs:
+                if hi - lo > 1:
+                    m = (lo + hi) // 2
+                    if m not in seen:
+                        order.append(m)
+                        seen.add(m)
+                    nxt += [(lo, m), (m, hi)]
+            segs = nxt
+    arr = np.asarray(order, dtype=np.int64)
+    arr.setflags(write=False)
+    return arr
 
 
 def make_problem(

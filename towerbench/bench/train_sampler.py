@@ -5,7 +5,7 @@ so its paths are refined toward the shortest) with a time budget on the *trainin
 region — the Gym env's split, every fourth query held out (:func:`towerbench.envs.tower_arm.split_queries`)
 — and fits :func:`towerbench.planners.learned_model.fit_sampler_model` to the successful paths::
 
-    towerbench train-sampler [out=assets/models/learned_sampler.npz] [seed=0] [runs=4] [iterations=100]
+    towerbench train-sampler [out=assets/models/learned_sampler.npz] [seed=0] [runs=3] [iterations=60]
         [time_limit=20.0] [planner=bbirrt] [regions=[1,2,3]] [max_components=8] [max_queries=null] [straight=false]
 
 Evaluation (:func:`evaluate_main`) compares ``learned`` with ``rrt_star_connect`` (the same planner with
@@ -45,8 +45,8 @@ log = logging.getLogger(__name__)
 TRAIN_DEFAULTS: dict[str, Any] = {
     "out": None,  # None: the packaged assets/models/learned_sampler.npz
     "seed": 0,
-    "runs": 4,
-    "iterations": 100,  # iteration cap per reference run: the run, hence the model, does not depend on CPU speed
+    "runs": 3,
+    "iterations": 60,  # iteration cap per reference run: the run, hence the model, does not depend on CPU speed
     "time_limit": 20.0,  # safety cap per reference run (s); a run stopped by it makes training timing-dependent
     "planner": "bbirrt",
     "regions": [1, 2, 3],

@@ -1,0 +1,121 @@
+"""Compiled (numba) single-branch analytic IK: the same formulas as :func:`kinematics.ik`, per point.
+
+The numpy version evaluates all branches with array overhead per call (~0.3 ms); task-space motion
+checks call IK on small batches thousands of times per plan, so this loop version (a few µs per call)
+is what :class:`towerbench.problem.PlanningProblem` uses. Tests check it agrees with the numpy IK.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from towerbench.robot.mdh import (
+    FOREARM,
+    JOINT_LOWER,
+    JOINT_UPPER,
+    MDH_ALPHA,
+    MDH_OFFSET,
+    SHOULDER_HEIGHT,
+    TOOL_LENGTH,
+    UPPER_ARM,
+    WRIST_TO_FLANGE,
+)
+from towerbench.types import BoolArray, FloatArray
+
+_SING_EPS = 1e-12
+_TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True)
+def _rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+@njit(cache=True)
+def _rot_z(t: float) -> np.ndarray:
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@njit(cache=True)
+def _wrap(a: float) -> float:
+    return math.pi - np.mod(math.pi - a, _TWO_PI)
+
+
+@njit(cache=True)
+def _ik_loop(
+    poses: np.ndarray, branch: int, alpha: np.ndarray, offset: np.ndarray, lower: np.ndarray,
+    upper: np.ndarray, l2: float, l3: float, sh_h: float, wrist: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    n = poses.shape[0]
+    out = np.empty((n, 6))
+    ok = np.zeros(n, dtype=np.bool_)
+    b_sh = (branch & 1) != 0
+    b_el = (branch & 2) != 0
+    b_wr = (branch & 4) != 0
+    for i in range(n):
+        r06 = poses[i, :3, :3]
+        xw = poses[i, 0, 3] - wrist * r06[0, 2]
+        yw = poses[i, 1, 3] - wrist * r06[1, 2]
+        zw = poses[i, 2, 3] - wrist * r06[2, 2]
+        rho = math.hypot(xw, yw)
+        az = math.atan2(yw, xw) if rho > _SING_EPS else 0.0
+        q1 = az + (math.pi if b_sh else 0.0)
+        xp = -rho if b_sh else rho
+        hp = zw - sh_h
+        dd = (xp * xp + hp * hp - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
+        if abs(dd) > 1.0 + 1e-12:
+            out[i, :] = np.nan
+            continue
+        dd = min(1.0, max(-1.0, dd))
+        q3 = math.acos(dd) * (-1.0 if b_el else 1.0)
+        px2 = l2 + l3 * math.cos(q3)
+        py2 = l3 * math.sin(q3)
+        q2 = math.atan2(hp, xp) - math.atan2(py2, px2) - offset[1]
+        r03 = _rot_x(alpha[0]) @ _rot_z(q1 + offset[0])
+        r03 = r03 @ _rot_x(alpha[1]) @ _rot_z(q2 + offset[1])
+        r03 = r03 @ _rot_x(alpha[2]) @ _rot_z(q3 + offset[2])
+        r36 = r03.T @ np.ascontiguousarray(r06)
+        sgn = -1.0 if b_wr else 1.0
+        s5 = sgn * math.hypot(r36[0, 2], r36[2, 2])
+        c5 = -r36[1, 2]
+        q5 = math.atan2(s5, c5)
+        if abs(s5) > 1e-9:
+            q4 = math.atan2(sgn * r36[2, 2], sgn * r36[0, 2])
+            q6 = math.atan2(-sgn * r36[1, 1], sgn * r36[1, 0])
+        else:
+            q4 = 0.0
+            cs = (1.0 if c5 > 0 else -1.0) if c5 != 0 else 1.0
+            q6 = math.atan2(-cs * r36[0, 1], cs * r36[0, 0])
+        q = (q1, q2, q3, q4, q5, q6)
+        good = True
+        for j in range(6):
+            v = _wrap(q[j])
+            if v < lower[j] or v > upper[j]:
+                for k in (1.0, -1.0):
+                    w = v + k * _TWO_PI
+                    if (v < lower[j] or v > upper[j]) and lower[j] <= w <= upper[j]:
+                        v = w
+            out[i, j] = v
+            if not (lower[j] - 1e-12 <= v <= upper[j] + 1e-12):
+                good = False
+        ok[i] = good
+    return out, ok
+
+
+def ik_branch_compiled(poses: FloatArray, branch: int) -> tuple[FloatArray, BoolArray]:
+    """Analytic IK of ``(n, 4, 4)`` TCP poses (base frame) on one branch: ``(q (n, 6), ok (n,))``.
+
+    Unreachable rows are NaN; ``ok`` is False outside the joint limits.
+    """
+    if not 0 <= branch < 8:
+        raise ValueError(f"branch must be in 0..7, got {branch}")
+    poses = np.ascontiguousarray(np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4))
+    return _ik_loop(
+        poses, int(branch), MDH_ALPHA, MDH_OFFSET, np.asarray(JOINT_LOWER, float), np.asarray(JOINT_UPPER, float),
+        float(UPPER_ARM), float(FOREARM), float(SHOULDER_HEIGHT), float(WRIST_TO_FLANGE + TOOL_LENGTH),
+    )
