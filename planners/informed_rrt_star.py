@@ -31,7 +31,8 @@ class InformedRRTStar(Planner):
     name: ClassVar[str] = "informed_rrt_star"
     spaces: ClassVar[tuple[str, ...]] = ("task", "joint")
     defaults: ClassVar[dict[str, Any]] = {
-        "iter_max": None,
+        # single tree: needs more iterations than the bidirectional planners for a first solution
+        "iter_max": 1000,
         "step_size": None,
         "goal_bias": 0.05,
         "rewire_radius": None,

@@ -192,7 +192,8 @@ class RRTStarConnectCore(Planner):
     """
 
     defaults: ClassVar[dict[str, Any]] = {
-        "iter_max": None,
+        # the paper gives no iter_max; 200 lets the informed phase refine for ~200 iterations here
+        "iter_max": 200,
         "step_size": None,
         "L_step": None,
         "eta": 0.05,

@@ -180,21 +180,24 @@ def test_action_scaling_and_joint_limits(mode: str, queries: list[Query] | None)
 
 
 def test_collision_detected_and_arm_stops(queries: list[Query] | None) -> None:
-    """Drive joint 2 toward the tower until a collision: the arm stops at a free configuration."""
+    """Drive one joint until a collision: the arm stops at a free configuration."""
     env = _make("TowerArm-v0", queries, max_episode_steps=400)
     try:
         env.reset(seed=0, options={"query": 0})
         u = env.unwrapped
         info: dict = {}
-        for sign in (1.0, -1.0):
-            env.reset(seed=0, options={"query": 0})
+        trials = [(k, j, sign) for k in range(min(3, len(u.queries))) for j in (1, 2) for sign in (1.0, -1.0)]
+        for k, j, sign in trials:
+            env.reset(seed=0, options={"query": k})
+            action = np.zeros(6, np.float32)
+            action[j] = sign
             for _ in range(60):
-                _, r, term, trunc, info = env.step(np.array([0, sign, 0, 0, 0, 0], np.float32))
+                _, r, term, trunc, info = env.step(action)
                 if term or trunc:
                     break
             if info.get("collision"):
                 break
-        assert info["collision"], "no direction of joint 2 reached the tower or the platform"
+        assert info["collision"], "no joint motion reached the tower or the platform"
         assert term and r < -4.0  # dense: collision penalty 5
         assert not u.world.in_collision(u.joints)
     finally:

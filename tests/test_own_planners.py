@@ -18,6 +18,13 @@ SAMPLING = ["bbirrt", "bas_rrt_star_connect", "rrt_star_connect", "informed_rrt_
 WALL_OPT_3D = 2 * math.hypot(0.35, 0.15) + 0.1  # through the hole's lower edge (y = 0.65)
 
 
+def _planner(name: str, **params: object):
+    """The planner without its benchmark iteration cap (these tests stop on the budget instead)."""
+    if "iter_max" in get_planner_class(name).defaults:
+        params.setdefault("iter_max", None)
+    return make_planner(name, **params)
+
+
 def _assert_valid_solution(res: PlanResult, prob: ToyProblem) -> None:
     assert res.success and res.status is Status.EXACT
     path = np.asarray(res.path)
@@ -43,7 +50,7 @@ def test_registered_with_names_and_configs(name: str) -> None:
 @pytest.mark.parametrize("name", OWN)
 def test_solves_wall_3d(name: str) -> None:
     prob = ToyProblem.wall(3)
-    res = make_planner(name).solve(prob, Budget(time_limit=20.0, stop_at_first=True), 0)
+    res = _planner(name).solve(prob, Budget(time_limit=20.0, stop_at_first=True), 0)
     _assert_valid_solution(res, prob)
     assert res.first_solution_time_s is not None
     assert res.iterations > 0 and sum(res.tree_sizes) > 1
@@ -54,7 +61,7 @@ def test_solves_wall_3d(name: str) -> None:
 def test_solves_wall_6d(name: str) -> None:
     prob = ToyProblem.wall(6)
     prob.space = "joint"
-    res = make_planner(name).solve(prob, Budget(time_limit=20.0, stop_at_first=True), 1)
+    res = _planner(name).solve(prob, Budget(time_limit=20.0, stop_at_first=True), 1)
     _assert_valid_solution(res, prob)
 
 
@@ -76,14 +83,14 @@ def test_invalid_start_goal_without_search(name: str, which: str) -> None:
         prob.start = bad
     else:
         prob.goal = bad
-    res = make_planner(name).solve(prob, Budget(time_limit=5.0), 0)
+    res = _planner(name).solve(prob, Budget(time_limit=5.0), 0)
     assert res.status is (Status.INVALID_START if which == "start" else Status.INVALID_GOAL)
     assert not res.success and res.iterations == 0 and prob.n_motion_checks == 0
 
 
 def test_bbirrt_extra_diagnostics() -> None:
     prob = ToyProblem.wall(3)
-    res = make_planner("bbirrt").solve(prob, Budget(time_limit=5.0, max_iterations=600), 2)
+    res = _planner("bbirrt").solve(prob, Budget(time_limit=5.0, max_iterations=600), 2)
     assert res.success
     trees = res.extra["trees"]
     assert len(trees) == 2
@@ -121,7 +128,7 @@ def test_rewiring_never_raises_a_cost(seed: int, monkeypatch: pytest.MonkeyPatch
 
     monkeypatch.setattr(Tree, "rewire", checked)
     name = ["bbirrt", "rrt_star_connect", "informed_rrt_star"][seed % 3]
-    res = make_planner(name).solve(prob, Budget(time_limit=20.0, max_iterations=400), rng)
+    res = _planner(name).solve(prob, Budget(time_limit=20.0, max_iterations=400), rng)
     assert seen["rewires"] > 0
     # costs-to-come stay consistent with the tree edges
     for nodes, parents in res.extra["trees"]:
@@ -135,7 +142,8 @@ def test_bit_identical_in_fresh_processes(name: str, dim: int) -> None:
         "from towerbench.planner import Budget, make_planner\n"
         "from towerbench.testing import ToyProblem\n"
         f"p = ToyProblem.wall({dim})\n"
-        f"r = make_planner({name!r}).solve(p, Budget(time_limit=60.0, stop_at_first=True),"
+        f"kw = {{'iter_max': None}} if {name!r} != 'a_star' else {{}}\n"
+        f"r = make_planner({name!r}, **kw).solve(p, Budget(time_limit=60.0, stop_at_first=True),"
         " np.random.default_rng(1234))\n"
         "print(r.status.value, r.path.tobytes().hex())\n"
     )
@@ -148,7 +156,7 @@ def test_bit_identical_in_fresh_processes(name: str, dim: int) -> None:
     # …and with max_iterations (the other deterministic mode), in-process
     if name != "a_star":
         paths = [
-            make_planner(name).solve(ToyProblem.wall(dim), Budget(time_limit=60.0, max_iterations=1500),
+            _planner(name).solve(ToyProblem.wall(dim), Budget(time_limit=60.0, max_iterations=1500),
                                      np.random.default_rng(7)).path
             for _ in range(2)
         ]
@@ -159,7 +167,7 @@ def test_bit_identical_in_fresh_processes(name: str, dim: int) -> None:
 def test_informed_phase_improves_cost_with_time_budget(name: str) -> None:
     prob = ToyProblem.wall(3)
     seen: list[tuple[float, float]] = []
-    res = make_planner(name).solve(prob, Budget(time_limit=1.5), 3, progress=lambda t, c: seen.append((t, c)))
+    res = _planner(name).solve(prob, Budget(time_limit=1.5), 3, progress=lambda t, c: seen.append((t, c)))
     _assert_valid_solution(res, prob)
     assert seen == res.progress and len(seen) >= 2
     first = res.progress[0][1]
@@ -195,7 +203,7 @@ def test_unknown_parameter_rejected() -> None:
 
 def test_empty_world_bbirrt_fast_and_short() -> None:
     prob = ToyProblem(3)
-    res = make_planner("bbirrt").solve(prob, Budget(time_limit=10.0, stop_at_first=True), 0)
+    res = _planner("bbirrt").solve(prob, Budget(time_limit=10.0, stop_at_first=True), 0)
     _assert_valid_solution(res, prob)
     # the beetles lead both trees straight at each other: near-straight first solution
     assert res.cost < 1.05 * np.linalg.norm(prob.goal - prob.start)
