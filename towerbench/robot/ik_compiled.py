@@ -30,18 +30,6 @@ _TWO_PI = 2.0 * math.pi
 
 
 @njit(cache=True)
-def _rot_x(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-@njit(cache=True)
-def _rot_z(t: float) -> np.ndarray:
-    c, s = math.cos(t), math.sin(t)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-@njit(cache=True)
 def _wrap(a: float) -> float:
     return math.pi - np.mod(math.pi - a, _TWO_PI)
 
@@ -57,6 +45,8 @@ def _ik_loop(
     b_sh = (branch & 1) != 0
     b_el = (branch & 2) != 0
     b_wr = (branch & 4) != 0
+    r03 = np.empty((3, 3))
+    r36 = np.empty((3, 3))
     for i in range(n):
         r06 = poses[i, :3, :3]
         xw = poses[i, 0, 3] - wrist * r06[0, 2]
@@ -76,10 +66,21 @@ def _ik_loop(
         px2 = l2 + l3 * math.cos(q3)
         py2 = l3 * math.sin(q3)
         q2 = math.atan2(hp, xp) - math.atan2(py2, px2) - offset[1]
-        r03 = _rot_x(alpha[0]) @ _rot_z(q1 + offset[0])
-        r03 = r03 @ _rot_x(alpha[1]) @ _rot_z(q2 + offset[1])
-        r03 = r03 @ _rot_x(alpha[2]) @ _rot_z(q3 + offset[2])
-        r36 = r03.T @ np.ascontiguousarray(r06)
+        # R03 = Π RotX(α) RotZ(θ + offset), multiplied in place (no temporaries: this loop is hot)
+        r03[:, :] = 0.0
+        r03[0, 0] = r03[1, 1] = r03[2, 2] = 1.0
+        th = (q1 + offset[0], q2 + offset[1], q3 + offset[2])
+        for j in range(3):
+            ct, st = math.cos(th[j]), math.sin(th[j])
+            ca, sa = math.cos(alpha[j]), math.sin(alpha[j])
+            for r in range(3):
+                m0, m1, m2 = r03[r, 0], r03[r, 1], r03[r, 2]
+                r03[r, 0] = m0 * ct + m1 * ca * st + m2 * sa * st
+                r03[r, 1] = -m0 * st + m1 * ca * ct + m2 * sa * ct
+                r03[r, 2] = -m1 * sa + m2 * ca
+        for r in range(3):
+            for c in range(3):
+                r36[r, c] = r03[0, r] * r06[0, c] + r03[1, r] * r06[1, c] + r03[2, r] * r06[2, c]
         sgn = -1.0 if b_wr else 1.0
         s5 = sgn * math.hypot(r36[0, 2], r36[2, 2])
         c5 = -r36[1, 2]
