@@ -205,6 +205,7 @@ class RRTStarConnectCore(Planner):
         "rewire_radius": None,
         "gamma": None,
         "objective_k": 10,
+        "objective_fallback": True,
         "prune_threshold": 0.05,
         "max_probes": 4000,
         "bas": True,
@@ -269,6 +270,7 @@ class RRTStarConnectCore(Planner):
         sampler = InformedSampler(start, goal, lower, upper)
         c_max = float(problem.manipulability_max) if use_obj else 1.0
         k_obj = int(p["objective_k"])
+        fallback = bool(p["objective_fallback"])
         goal_bias = float(p["goal_bias"])
         bas_iters = int(p["bas_phase_iterations"])
         max_probes = int(p["max_probes"])
@@ -302,6 +304,11 @@ class RRTStarConnectCore(Planner):
             else:
                 i_near = int(np.argmin(sq))
             new, _ = ops.extend(tree, i_near, x_rand)
+            if new < 0 and use_obj and fallback:
+                # the objective's node is blocked toward this sample: the nearest node may not be
+                i_nn = int(np.argmin(sq))
+                if i_nn != i_near:
+                    new, _ = ops.extend(tree, i_nn, x_rand)
             return new
 
         while True:

@@ -14,6 +14,7 @@ params:
   rewire_radius: null  # cap of the RRT* choose-parent/rewire radius; null = 2·step_size
   gamma: null  # RRT* radius constant, r = min(rewire_radius, γ(log n/n)^(1/d)); null = 2(1+1/d)^(1/d)(μ/ζ_d)^(1/d)
   objective_k: 10  # node selection evaluates O(x) over the k nearest nodes (0 = all nodes, §3.3 read literally)
+  objective_fallback: true  # when the objective's node is blocked toward the sample, extend from the nearest node instead (not in the paper; see docs/planners.md)
   prune_threshold: 0.05  # prune the trees (informed phase) after the best cost drops by this fraction
   max_probes: 4000  # cap on recorded BAS antenna/beetle points in result.extra['bas_probes']
   bas: true  # switch: bidirectional beetle antennae search candidates in the early phase (§3.2)

@@ -20,6 +20,7 @@ params:
   rewire_radius: null  # cap of the RRT* choose-parent/rewire radius; null = 2·step_size
   gamma: null  # RRT* radius constant; null = 2(1+1/d)^(1/d)(μ/ζ_d)^(1/d)
   objective_k: 10  # unused (multi_constraint is off)
+  objective_fallback: true  # when the objective's node is blocked toward the sample, extend from the nearest node instead (not in the paper; see docs/planners.md)
   prune_threshold: 0.05  # unused (informed is off)
   max_probes: 4000  # unused (bas is off)
   bas: false  # switch off, as in rrt_star_connect
