@@ -10,6 +10,7 @@ planning. Deterministic given ``seed``.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from pathlib import Path
@@ -88,7 +89,16 @@ def generate_queries(
                      "free" if free else "blocked")
     if len(kept) < n:
         log.warning("region %d: only %d of %d queries found", region, len(kept), n)
-    return kept
+    return shuffle_queries(kept, region)
+
+
+def shuffle_queries(queries: list[Query], region: int) -> list[Query]:
+    """A fixed permutation (seeded by the region), renumbered: blocked and free queries interleave,
+    so any prefix of the set (e.g. ``queries=[0..9]``) has about the set's share of blocked ones."""
+    order = np.random.default_rng(1000 + region).permutation(len(queries))
+    return [
+        dataclasses.replace(queries[k], id=i, name=f"r{region}-q{i:02d}") for i, k in enumerate(order)
+    ]
 
 
 def generate_and_save(region: int, n: int = 24, seed: int = 0, directory: Path | None = None) -> Path:
