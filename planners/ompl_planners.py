@@ -473,6 +473,29 @@ class AORRTC(OMPLPlanner):
     defaults = {"range": 0.0}
     setters = {"range": "setRange"}
 
+    def _solve(
+        self,
+        problem: ProblemAPI,
+        budget: Budget,
+        rng: np.random.Generator,
+        progress: ProgressCallback | None,
+    ) -> PlanResult:
+        # OMPL 2.0.1's AORRTC aborts with "Zero-length path found" (reported as an invalid goal) when the
+        # start and goal connect directly; that straight path is the optimum, so return it as AORRTC would.
+        t0 = time.perf_counter()
+        if problem.is_motion_valid(problem.start, problem.goal):
+            path = np.stack([np.asarray(problem.start, float), np.asarray(problem.goal, float)])
+            cost = float(problem.distance(path[0], path[1]))
+            elapsed = time.perf_counter() - t0
+            if progress is not None:
+                progress(elapsed, cost)
+            return PlanResult(
+                success=True, status=Status.EXACT, path=path, first_solution_time_s=elapsed,
+                progress=[(elapsed, cost)], cost=cost, tree_sizes=[0],
+                extra={"ompl_planner": self.ompl_class, "direct_connection": True},
+            )
+        return super()._solve(problem, budget, rng, progress)
+
 
 class PRM(OMPLPlanner):
     """OMPL PRM. Params: ``max_nearest_neighbors``. Ignores ``max_iterations``; not reproducible."""

@@ -196,6 +196,7 @@ def evaluate(argv: Sequence[str]) -> tuple[list[dict[str, Any]], dict[str, Any]]
         "learned": LearnedSamplerRRTConnect(lam=float(o["lam"]), model=o["model"]),
     }
     budget = Budget(time_limit=float(o["time_limit"]), stop_at_first=True)
+    o["iter_max"] = planners["learned"].params["iter_max"]
     rows = []
     pooled: dict[str, list] = {name: [] for name in planners}
     for region in [int(r) for r in o["regions"]]:
@@ -269,7 +270,8 @@ def write_table(rows: list[dict[str, Any]], o: dict[str, Any], argv: Sequence[st
         "",
         f"`learned` (λ = {o['lam']}) and `rrt_star_connect` are the same RRT\\* Connect code; only the sampler",
         "differs. Task space, stop at the first solution, time budget "
-        f"{o['time_limit']} s, {o['seeds']} seeds per query (paired: both planners get the same seeds).",
+        f"{o['time_limit']} s and the planners' default iteration cap iter_max = {o['iter_max']},",
+        f"{o['seeds']} seeds per query (paired: both planners get the same seeds).",
         "Held-out queries: every fourth query of each region (ids 3, 7, 11, …), never seen in training.",
         "Median first-solution time counts a failure as slower than any success; cost is the median",
         "task-space path length of the successful trials (m). Times include nothing but the search",
