@@ -31,6 +31,9 @@ commands:
   show          region=<N> [query=<k>] [out=<file.png>]: render the region with the robot at start and goal
   leaderboard   results=<DIR> [out=<DIR>]: aggregate results.jsonl files into tables and plots
   gen-queries   region=<N> [n=<count>] [seed=<s>]: regenerate a frozen query set (maintainers)
+  train-sampler out=<file.npz> [seed=..]: refit the learned sampler on the training queries (CPU, minutes)
+  eval-sampler  [seeds=10]: learned vs uniform sampling on held-out queries -> leaderboard/learned_sampler.md
+  perf          [n=..]: collision-check cost and agreement, fast vs exact; planners side by side
   planners      list registered planners
   register      region=<N> [seed=<s>] [out=<DIR>]: simulated scan + PL-ICP registration of the digital twin
   execute       region=1 query=<test_a|test_b|k> planner=<name>: plan, then execute in simulation
@@ -132,6 +135,8 @@ COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "planners": _cmd_planners,
     "train": _cmd_optional("towerbench.envs.train", "train_main"),
     "perf": _cmd_optional("towerbench.bench.perf", "perf_main"),
+    "train-sampler": _cmd_optional("towerbench.bench.train_sampler", "train_sampler_main"),
+    "eval-sampler": _cmd_optional("towerbench.bench.train_sampler", "evaluate_main"),
     "register": _cmd_optional("towerbench.twin.cli", "register_main"),
     "execute": _cmd_optional("towerbench.twin.cli", "execute_main"),
 }
