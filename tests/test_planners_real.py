@@ -12,7 +12,7 @@ from towerbench.planner import Budget, Status, available_planners, make_planner
 from towerbench.problem import make_problem
 from towerbench.world import World
 
-PLANNERS = [p for p in available_planners() if not p.startswith("learned")]
+PLANNERS = available_planners()
 
 
 @pytest.fixture(scope="module", params=[1, 2, 3])

@@ -31,6 +31,7 @@ commands:
   show          region=<N> [query=<k>] [out=<file.png>]: render the region with the robot at start and goal
   leaderboard   results=<DIR> [out=<DIR>]: aggregate results.jsonl files into tables and plots
   gen-queries   region=<N> [n=<count>] [seed=<s>]: regenerate a frozen query set (maintainers)
+  train         algo=<sac|td3|ppo> region=<N> [out=<DIR>]: SB3 training on TowerArm-v0 (needs the [rl] extra)
   train-sampler out=<file.npz> [seed=..]: refit the learned sampler on the training queries (CPU, minutes)
   eval-sampler  [seeds=10]: learned vs uniform sampling on held-out queries -> leaderboard/learned_sampler.md
   perf          [n=..]: collision-check cost and agreement, fast vs exact; planners side by side
