@@ -64,6 +64,6 @@ def test_tables_come_from_the_results(sweep: Path, tmp_path: Path) -> None:
             assert f"{float(row['time_mean_s']):.3f}" in md
         assert (out / "plots" / f"region{region}_time.png").read_bytes()[:4] == b"\x89PNG"
     again = tmp_path / "again"
-    lb.write_leaderboard(sweep, again, make_plots=False, n_boot=200, command="test")
+    lb.write_leaderboard(sweep, again, make_plots=True, n_boot=200, command="test")
     for p in sorted(out.glob("*.md")) + sorted(out.glob("*.csv")):
         assert (again / p.name).read_bytes() == p.read_bytes()
