@@ -158,6 +158,13 @@ def test_export_round_trip(tmp_path, world3: World) -> None:
     try:
         qs = _random_configs(300, 11)
         assert np.array_equal(w2.in_collision_batch(qs), world3.in_collision_batch(qs))
+        # the primitives read back from the exported URDF are the generator's (to the file's 1e-6 m)
+        assert len(w2.primitives) == len(world3.primitives)
+        for a, b in zip(w2.primitives, world3.primitives, strict=True):
+            assert a.kind == b.kind and a.member == b.member
+            assert np.allclose(a.center, b.center, atol=2e-6)
+            assert np.allclose(a.rotation(), b.rotation(), atol=1e-6)
+        assert np.array_equal(w2.fast_checker().in_collision_batch(qs), world3.fast_checker().in_collision_batch(qs))
         assert np.allclose(w2.base_pose, world3.base_pose)
         assert queries[0].name == doc["queries"]["queries"][0]["name"]
     finally:

@@ -116,6 +116,8 @@ class World:
         if tower_urdf is None:
             tower_urdf = tmp / "tower.urdf"
             tw.write_tower_urdf(tower_urdf, self.primitives)
+        else:  # a given tower (an export, a registered as-built twin): every checker uses its geometry
+            self.primitives = tw.primitives_from_urdf(tower_urdf)
         if robot_urdf is None:
             robot_urdf = tmp / "robot.urdf"
             Path(robot_urdf).write_text(rb.robot_urdf(climb=self.climb, lead_screw=0.0))

@@ -26,7 +26,7 @@ from towerbench.tower.regions import (
     shoulder_point,
 )
 from towerbench.tower.sections import SECTIONS, AngleSection, section
-from towerbench.tower.urdf import BASE_LINK, tower_urdf, urdf_link_names, write_tower_urdf
+from towerbench.tower.urdf import BASE_LINK, primitives_from_urdf, tower_urdf, urdf_link_names, write_tower_urdf
 
 __all__ = [
     "BASE_LINK",
@@ -60,4 +60,5 @@ __all__ = [
     "tower_urdf",
     "urdf_link_names",
     "write_tower_urdf",
+    "primitives_from_urdf",
 ]

@@ -85,3 +85,39 @@ def write_tower_urdf(path: str | Path, primitives: Sequence[Primitive], name: st
     """Write :func:`tower_urdf` to ``path``; returns the link names (PyBullet link index order)."""
     Path(path).write_text(tower_urdf(primitives, name))
     return urdf_link_names(primitives)
+
+
+def primitives_from_urdf(path: str | Path) -> list[Primitive]:
+    """Read back the collision primitives of a tower URDF written by :func:`tower_urdf`.
+
+    Used when a world loads a given tower URDF (an export, a registered as-built twin), so that every
+    checker sees the geometry PyBullet loaded. Kinds come from the visual materials.
+    """
+    import xml.etree.ElementTree as ET
+
+    from towerbench.tower.primitives import Cylinder
+
+    root = ET.parse(str(path)).getroot()
+    out: list[Primitive] = []
+    for link in root.iter("link"):
+        owner = link.get("name", "")
+        kinds = [v.find("material").get("name", "leg") if v.find("material") is not None else "leg"
+                 for v in link.findall("visual")]
+        for k, col in enumerate(link.findall("collision")):
+            org = col.find("origin")
+            xyz = [float(v) for v in (org.get("xyz", "0 0 0") if org is not None else "0 0 0").split()]
+            rpy = [float(v) for v in (org.get("rpy", "0 0 0") if org is not None else "0 0 0").split()]
+            quat = tuple(float(v) for v in Rotation.from_euler("xyz", rpy).as_quat())
+            kind = kinds[k] if k < len(kinds) else "leg"
+            geo = col.find("geometry")
+            box, cyl = geo.find("box"), geo.find("cylinder")
+            name = f"{owner}/{k}"
+            if box is not None:
+                half = tuple(0.5 * float(v) for v in box.get("size", "0 0 0").split())
+                out.append(Box(name, kind, owner, tuple(xyz), quat, half))
+            elif cyl is not None:
+                out.append(Cylinder(name, kind, owner, tuple(xyz), quat, float(cyl.get("radius")),
+                                    float(cyl.get("length"))))
+            else:
+                raise ValueError(f"{path}: link {owner!r} has a collision geometry that is not a box or cylinder")
+    return out
