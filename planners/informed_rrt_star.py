@@ -61,8 +61,7 @@ class InformedRRTStar(Planner):
         tree = Tree(start, target=goal)
         sampler = InformedSampler(start, goal, lower, upper)
         goal_bias = float(p["goal_bias"])
-        caps = [c for c in (p["iter_max"], budget.max_iterations) if c is not None]
-        max_iter = int(min(caps)) if caps else None
+        max_iter = budget.iteration_cap(p["iter_max"])
         goal_idx = -1
         best_cost = math.inf
         last_prune_cost = math.inf

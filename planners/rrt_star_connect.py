@@ -277,8 +277,7 @@ class RRTStarConnectCore(Planner):
         probes: list[FloatArray] = []
         free_sample = self._free_sampler(problem)
 
-        caps = [c for c in (p["iter_max"], budget.max_iterations) if c is not None]
-        max_iter = int(min(caps)) if caps else None
+        max_iter = budget.iteration_cap(p["iter_max"])
         pairs_s: list[int] = []  # connection node indices in the start tree
         pairs_g: list[int] = []  # … and in the goal tree
         best_cost = math.inf

@@ -17,36 +17,15 @@ import towerbench  # noqa: F401  (registers the envs)
 from towerbench import robot as rb
 from towerbench.problem import PlanningProblem
 from towerbench.queries import Query, load_queries
-from towerbench.world import World
 
 ENV_IDS = towerbench_env_ids()
 
 
-def _ik_queries(n: int = 4, seed: int = 0) -> list[Query]:
-    """Small collision-free queries around HOME_Q (start tool orientation, the start's IK branch)."""
-    rng = np.random.default_rng(seed)
-    out: list[Query] = []
-    with World(2) as w:
-        while len(out) < n:
-            q0 = np.clip(rb.HOME_Q + rng.uniform(-0.3, 0.3, 6), rb.JOINT_LOWER, rb.JOINT_UPPER)
-            q1 = np.clip(q0 + rng.uniform(-0.4, 0.4, 6), rb.JOINT_LOWER, rb.JOINT_UPPER)
-            if w.in_collision(q0) or w.in_collision(q1):
-                continue
-            t0 = w.tool_pose(q0)
-            k = len(out)
-            goal = w.ee_position(q1)
-            out.append(Query(k, f"t{k}", t0[:3, :3], int(rb.branch_of(q0)), t0[:3, 3], goal, q0, q1))
-    return out
-
-
 @pytest.fixture(scope="module")
 def queries() -> list[Query] | None:
-    """The frozen region-2 queries when they exist, else IK-built ones."""
-    try:
-        load_queries(2)
-        return None  # the env's default: the frozen set
-    except towerbench.errors.TowerbenchError:
-        return _ik_queries()
+    """The env's default query set: the frozen region-2 queries (loaded here so a broken asset fails early)."""
+    assert len(load_queries(2)) >= 20
+    return None
 
 
 def _make(env_id: str, queries: list[Query] | None, **kw: object) -> gym.Env:

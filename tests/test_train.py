@@ -13,38 +13,14 @@ pytest.importorskip("stable_baselines3")
 from towerbench.envs.train import compose_config, train_main  # noqa: E402
 
 from towerbench.errors import ConfigError, TowerbenchError  # noqa: E402
-from towerbench.queries import Query, save_queries  # noqa: E402
-
-
-def _ik_queries(n: int) -> list[Query]:
-    """Collision-free queries around HOME_Q built from IK (as in test_envs)."""
-    from towerbench import robot as rb
-    from towerbench.world import World
-
-    rng = np.random.default_rng(0)
-    out: list[Query] = []
-    with World(2) as w:
-        while len(out) < n:
-            q0 = np.clip(rb.HOME_Q + rng.uniform(-0.3, 0.3, 6), rb.JOINT_LOWER, rb.JOINT_UPPER)
-            q1 = np.clip(q0 + rng.uniform(-0.4, 0.4, 6), rb.JOINT_LOWER, rb.JOINT_UPPER)
-            if w.in_collision(q0) or w.in_collision(q1):
-                continue
-            t0 = w.tool_pose(q0)
-            k = len(out)
-            goal = w.ee_position(q1)
-            out.append(Query(k, f"t{k}", t0[:3, :3], int(rb.branch_of(q0)), t0[:3, 3], goal, q0, q1))
-    return out
+from towerbench.queries import save_queries  # noqa: E402
 
 
 def _query_file(tmp_path: Path) -> str:
-    """A query file: the frozen region-2 set when it exists, else queries built from IK."""
-    try:
-        from towerbench.queries import load_queries
+    """A query file holding the frozen region-2 set (exercises the ``query_file`` path)."""
+    from towerbench.queries import load_queries
 
-        qs: list[Query] = load_queries(2)
-    except Exception:
-        qs = _ik_queries(4)
-    return str(save_queries(2, qs, tmp_path / "queries"))
+    return str(save_queries(2, load_queries(2), tmp_path / "queries"))
 
 
 def test_compose_rejects_bad_overrides() -> None:

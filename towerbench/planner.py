@@ -58,6 +58,11 @@ class Budget:
         if math.isinf(self.time_limit) and self.max_iterations is None and not self.stop_at_first:
             raise ConfigError("an unbounded budget: give a time limit, an iteration cap or stop_at_first")
 
+    def iteration_cap(self, planner_cap: int | None) -> int | None:
+        """The tighter of the budget's ``max_iterations`` and a planner's own cap (None: no cap)."""
+        caps = [int(c) for c in (planner_cap, self.max_iterations) if c is not None]
+        return min(caps) if caps else None
+
 
 @dataclass
 class PlanResult:
