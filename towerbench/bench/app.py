@@ -16,6 +16,7 @@ range — surface as :class:`~towerbench.errors.TowerbenchError` (one line on st
 from __future__ import annotations
 
 import contextlib
+import difflib
 import itertools
 import os
 import re
@@ -105,9 +106,12 @@ def user_error(err: BaseException) -> TowerbenchError:
     missing = re.search(r"Could not find '(planner|region)/([^']*)'", msg)
     if missing:
         group, name = missing.groups()
-        opts = ", ".join(_group_options(group))
+        options = _group_options(group)
+        opts = ", ".join(options)
         if group == "planner":
-            return UnknownPlannerError(f"unknown planner {name!r}; available: {opts}")
+            close = difflib.get_close_matches(name, options, n=3, cutoff=0.5)
+            hint = f"did you mean {', '.join(close)}?" if close else f"available: {opts}"
+            return UnknownPlannerError(f"unknown planner {name!r}; {hint}")
         return UnknownRegionError(f"unknown region {name!r}; available: {opts}")
     parts = [_first_line(msg) or type(err).__name__]
     cause = err.__cause__

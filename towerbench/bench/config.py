@@ -146,7 +146,11 @@ def validate(cfg: DictConfig | RunConfig | dict[str, Any]) -> RunSpec:
     if not isinstance(name, str) or not name:
         raise ConfigError("planner.name is missing: choose planner=<name>")
     if name not in available_planners():
-        raise UnknownPlannerError(f"unknown planner {name!r}; available: {', '.join(available_planners())}")
+        import difflib
+
+        close = difflib.get_close_matches(name, available_planners(), n=3, cutoff=0.5)
+        hint = f"did you mean {', '.join(close)}?" if close else f"available: {', '.join(available_planners())}"
+        raise UnknownPlannerError(f"unknown planner {name!r}; {hint}")
     params = planner.get("params") or {}
     if not isinstance(params, dict):
         raise ConfigError(f"planner.params must be a mapping, got {params!r}")
