@@ -121,3 +121,20 @@ def test_bad_query_index_and_space(world2: World) -> None:
         make_problem(2, 0, "cartesian", world=world2)
     with pytest.raises(QueryError):
         Query.from_dict({"branch": 1, "start": {}, "goal": {}}, "q")
+
+
+def test_compiled_task_edges_match_reference(world2: World) -> None:
+    prob = make_problem(2, 0, "task", world=world2)
+    rng = np.random.default_rng(3)
+    n_ok = 0
+    for _ in range(150):
+        a = prob.start + rng.normal(scale=0.05, size=3)
+        b = a + rng.normal(scale=0.08, size=3)
+        got, ref = prob.edge_joints(a, b), prob.edge_joints_reference(a, b)
+        assert (got is None) == (ref is None)
+        if got is not None:
+            n_ok += 1
+            assert got.shape == ref.shape
+            assert np.allclose(got, ref, atol=1e-9)
+            assert prob.sweep(np.diff(got, axis=0)).max() <= prob.max_sweep + 1e-12
+    assert n_ok > 30

@@ -25,7 +25,7 @@ import numpy as np
 from towerbench import robot as rb
 from towerbench.errors import ConfigError, InvalidStateError
 from towerbench.queries import Query, get_query
-from towerbench.robot.ik_compiled import ik_branch_compiled
+from towerbench.robot.ik_compiled import ik_branch_compiled, task_edge_compiled
 from towerbench.types import BoolArray, FloatArray, State
 from towerbench.world import World
 
@@ -199,6 +199,18 @@ class PlanningProblem:
             n = max(1, math.ceil(float(self.sweep(b - a)[0]) / max_sweep))
             t = np.linspace(0.0, 1.0, n + 1)[:, None]
             return a + t * (b - a)
+        qs, status = task_edge_compiled(
+            a, b, self._tool_rot_base, self._world.base_pose, self.query.branch, max_sweep, self._radii
+        )
+        if status == 1:
+            self.n_ik_failures += 1
+        return qs if status == 0 else None
+
+    def edge_joints_reference(self, a: State, b: State, max_sweep: float | None = None) -> FloatArray | None:
+        """Numpy reference of the task-space :meth:`edge_joints` (same refinement; used by the tests)."""
+        max_sweep = self.max_sweep if max_sweep is None else max_sweep
+        a = np.asarray(a, float)
+        b = np.asarray(b, float)
         # task space: sample the segment, refine where IK moves the arm too far per step; one IK call
         # per round, vectorized subdivision (segments needing k parts get k-1 new samples)
         n = max(1, math.ceil(float(np.linalg.norm(b - a)) / max_sweep))
