@@ -1,0 +1,31 @@
+planner:
+  name: ompl_prm_star
+  params: {}
+region:
+  id: 3
+  name: region3
+  description: ''
+space: task
+time_limit: 2.0
+stop_at_first: false
+max_iterations: null
+runs: 5
+seed: 0
+queries:
+- 0
+- 1
+- 2
+- 3
+- 4
+- 5
+- 6
+- 7
+- 8
+- 9
+margin: 0.005
+collision: fast
+query_file: null
+record: false
+resume: true
+progress: false
+problem_factory: towerbench.bench.runner:tower_problems

@@ -1,0 +1,38 @@
+planner:
+  name: informed_rrt_star
+  params:
+    iter_max: 1000
+    step_size: null
+    goal_bias: 0.05
+    rewire_radius: null
+    gamma: null
+    prune_threshold: 0.05
+    informed: true
+region:
+  id: 1
+  name: region1
+  description: ''
+space: task
+time_limit: 2.0
+stop_at_first: false
+max_iterations: null
+runs: 5
+seed: 0
+queries:
+- 0
+- 1
+- 2
+- 3
+- 4
+- 5
+- 6
+- 7
+- 8
+- 9
+margin: 0.005
+collision: fast
+query_file: null
+record: false
+resume: true
+progress: false
+problem_factory: towerbench.bench.runner:tower_problems
