@@ -18,7 +18,7 @@ import numpy as np
 from towerbench.planners.common.informed import InformedSampler, prunable
 from towerbench.planners.common.paths import path_length
 from towerbench.planners.common.tree import Tree
-from towerbench.planners.rrt_star_connect import RRTStarOps, auto_gamma, auto_step
+from towerbench.planners.rrt_star_connect import make_ops
 
 from towerbench.planner import Budget, Planner, PlanResult, Status
 from towerbench.problem_api import ProblemAPI
@@ -55,9 +55,8 @@ class InformedRRTStar(Planner):
         goal = np.asarray(problem.goal, dtype=float)
         lower = np.asarray(problem.lower, dtype=float)
         upper = np.asarray(problem.upper, dtype=float)
-        step = auto_step(problem, p["step_size"])
-        radius_cap = 2.0 * step if p["rewire_radius"] is None else float(p["rewire_radius"])
-        ops = RRTStarOps(problem, step, radius_cap, auto_gamma(problem, p["gamma"]), kinematics=False)
+        ops = make_ops(problem, p, kinematics=False)
+        step = ops.step
         tree = Tree(start, target=goal)
         sampler = InformedSampler(start, goal, lower, upper)
         goal_bias = float(p["goal_bias"])

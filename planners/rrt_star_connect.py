@@ -82,6 +82,13 @@ def auto_gamma(problem: ProblemAPI, gamma: float | None) -> float:
     return 2.0 * (1.0 + 1.0 / d) ** (1.0 / d) * (vol / unit_ball_volume(d)) ** (1.0 / d)
 
 
+def make_ops(problem: ProblemAPI, params: dict[str, Any], kinematics: bool) -> RRTStarOps:
+    """The RRT* operations for a planner's ``step_size`` / ``rewire_radius`` / ``gamma`` parameters."""
+    step = auto_step(problem, params["step_size"])
+    radius_cap = 2.0 * step if params["rewire_radius"] is None else float(params["rewire_radius"])
+    return RRTStarOps(problem, step, radius_cap, auto_gamma(problem, params["gamma"]), kinematics=kinematics)
+
+
 class RRTStarOps:
     """RRT* extend / choose-parent / rewire on a :class:`Tree`, shared by the RRT* planners.
 
@@ -246,11 +253,10 @@ class RRTStarConnectCore(Planner):
         goal = np.asarray(problem.goal, dtype=float)
         lower = np.asarray(problem.lower, dtype=float)
         upper = np.asarray(problem.upper, dtype=float)
-        step = auto_step(problem, p["step_size"])
-        l_step = step if p["L_step"] is None else float(p["L_step"])
-        radius_cap = 2.0 * step if p["rewire_radius"] is None else float(p["rewire_radius"])
         use_bas, use_obj, use_inf = bool(p["bas"]), bool(p["multi_constraint"]), bool(p["informed"])
-        ops = RRTStarOps(problem, step, radius_cap, auto_gamma(problem, p["gamma"]), kinematics=use_obj)
+        ops = make_ops(problem, p, kinematics=use_obj)
+        step = ops.step
+        l_step = step if p["L_step"] is None else float(p["L_step"])
 
         roots = []
         for x in (start, goal):

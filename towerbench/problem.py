@@ -17,12 +17,12 @@ holds; if IK jumps (a branch discontinuity near a singularity) the motion is inv
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
 
 from towerbench import robot as rb
+from towerbench.collision.order import bisection_order
 from towerbench.errors import ConfigError, InvalidStateError
 from towerbench.queries import Query, get_query
 from towerbench.robot.ik_compiled import ik_branch_compiled, task_edge_compiled
@@ -239,7 +239,7 @@ class PlanningProblem:
             self.n_config_checks += self._checker.n_checks - before
             return free
         # ends first, then bisect inward, in batches: collisions are found early on average
-        order = _bisection_order(len(qs))
+        order = bisection_order(len(qs))
         w = self._world
         for k in range(0, len(order), chunk):
             idx = order[k : k + chunk]
@@ -326,30 +326,6 @@ class PlanningProblem:
     def world(self) -> World:
         """The underlying world (for the benchmark, rendering and execution; not for planners)."""
         return self._world
-
-
-@functools.lru_cache(maxsize=4096)
-def _bisection_order(n: int) -> np.ndarray:
-    """Indices 0..n-1, ends first, then midpoints recursively (read-only, cached per ``n``)."""
-    if n <= 2:
-        order = list(range(n))
-    else:
-        order = [0, n - 1]
-        seen = {0, n - 1}
-        segs = [(0, n - 1)]
-        while segs:
-            nxt = []
-            for lo, hi in segs:
-                if hi - lo > 1:
-                    m = (lo + hi) // 2
-                    if m not in seen:
-                        order.append(m)
-                        seen.add(m)
-                    nxt += [(lo, m), (m, hi)]
-            segs = nxt
-    arr = np.asarray(order, dtype=np.int64)
-    arr.setflags(write=False)
-    return arr
 
 
 def make_problem(

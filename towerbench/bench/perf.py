@@ -30,8 +30,9 @@ import numpy as np
 from towerbench import robot as rb
 from towerbench import tower as tw
 from towerbench.collision import FastChecker, SceneData
+from towerbench.collision.order import bisection_order
 from towerbench.errors import ConfigError
-from towerbench.problem import DEFAULT_MAX_SWEEP, _bisection_order, joint_sweep_radii
+from towerbench.problem import DEFAULT_MAX_SWEEP, joint_sweep_radii
 from towerbench.types import BoolArray, FloatArray
 from towerbench.world import World
 
@@ -105,7 +106,7 @@ def _median_us(fn: Callable[[], object], count: int, repeats: int = 5) -> float:
 
 
 def _exact_edge_free(world: World, qs: FloatArray) -> bool:
-    return not any(world.in_collision(qs[i]) for i in _bisection_order(len(qs)))
+    return not any(world.in_collision(qs[i]) for i in bisection_order(len(qs)))
 
 
 def section_check_cost(

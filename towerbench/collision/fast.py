@@ -23,7 +23,6 @@ Everything runs in numba kernels batched over configurations (``cache=True``, no
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -32,6 +31,7 @@ import numpy as np
 from numba import njit
 
 from towerbench import robot as rb
+from towerbench.collision.order import bisection_order
 from towerbench.collision.spheres import DEFAULT_MAX_INFLATION, LINK_FRAME, ArmSpheres, arm_spheres
 from towerbench.errors import ConfigError
 from towerbench.robot import geometry as geo
@@ -473,14 +473,6 @@ def _build_grid(
     return gmeta, gdims, start, items, bits
 
 
-@functools.lru_cache(maxsize=64)
-def _bisection_order(n: int) -> np.ndarray:
-    """Indices 0..n-1: ends first, then midpoints level by level (collisions are found early)."""
-    from towerbench.problem import _bisection_order as order
-
-    return np.asarray(order(n), np.int64)
-
-
 # ------------------------------------------------------------------------------------------ the checker
 class FastChecker:
     """Conservative sphere-cover collision checker built from a world's data (no PyBullet).
@@ -584,10 +576,10 @@ class FastChecker:
     def edge_free(self, qs: FloatArray) -> bool:
         """Whether every configuration of an edge (rows of ``qs``) is free; stops at the first collision.
 
-        Configurations are tested ends first, then by bisection (``problem._bisection_order``).
+        Configurations are tested ends first, then by bisection (:func:`towerbench.collision.order.bisection_order`).
         """
         qs = np.ascontiguousarray(np.atleast_2d(qs), dtype=np.float64)
-        free, n = _edge(qs, _bisection_order(len(qs)), *self._args())
+        free, n = _edge(qs, bisection_order(len(qs)), *self._args())
         self.n_checks += int(n)
         return bool(free)
 
