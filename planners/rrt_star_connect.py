@@ -141,12 +141,12 @@ class RRTStarOps:
             return -1, True
         reached = d <= self.step
         x_new = np.array(x_target, dtype=float) if reached else x_from + diff * (self.step / d)
-        if not self.problem.is_motion_valid(x_from, x_new):
-            return -1, False
         kin = self.kin(x_new)
         if kin is None:
             return -1, False
         q, c = kin
+        if not self.problem.is_motion_valid(x_from, x_new):
+            return -1, False
         # choose parent: cheapest near node with a valid motion, checked lazily in cost order
         sq = tree.sq_dists(x_new)
         r = self.radius(tree.n + 1)
@@ -201,6 +201,7 @@ class RRTStarConnectCore(Planner):
     defaults: ClassVar[dict[str, Any]] = {
         # the paper gives no iter_max; 200 lets the informed phase refine for ~200 iterations here
         "iter_max": 200,
+        "refine_iterations": None,
         "step_size": None,
         "L_step": None,
         "eta": 0.05,
@@ -284,6 +285,8 @@ class RRTStarConnectCore(Planner):
         free_sample = self._free_sampler(problem)
 
         max_iter = budget.iteration_cap(p["iter_max"])
+        refine = None if p["refine_iterations"] is None else int(p["refine_iterations"])
+        solved_at: int | None = None  # iteration of the first connection
         pairs_s: list[int] = []  # connection node indices in the start tree
         pairs_g: list[int] = []  # … and in the goal tree
         best_cost = math.inf
@@ -318,6 +321,8 @@ class RRTStarConnectCore(Planner):
 
         while True:
             if max_iter is not None and it >= max_iter:
+                break
+            if refine is not None and solved_at is not None and it - solved_at >= refine:
                 break
             if time.perf_counter() - t0 >= budget.time_limit:
                 break
@@ -356,6 +361,7 @@ class RRTStarConnectCore(Planner):
                     elapsed = time.perf_counter() - t0
                     if first_time is None:
                         first_time = elapsed
+                        solved_at = it
                     progress_log.append((elapsed, best_cost))
                     if progress is not None:
                         progress(elapsed, best_cost)

@@ -11,6 +11,8 @@ import pytest
 from towerbench import robot as rb
 from towerbench.errors import AssetError, ConfigError, InvalidStateError, QueryError
 from towerbench.problem import PlanningProblem, make_problem
+from towerbench.robot.fk_compiled import MDH_ROWS, manipulability_compiled
+from towerbench.robot.sweep import ARM_CAPSULES, edge_sweeps, sample_geometry_into, segment_sweep
 from towerbench.problem_api import ProblemAPI
 from towerbench.queries import Query, load_queries, query_file
 from towerbench.world import World
@@ -84,8 +86,10 @@ def test_motion_steps_never_exceed_sweep(world2: World) -> None:
         qs = prob.edge_joints(prob.start, prob.goal)
         if qs is None:
             continue
-        steps = prob.sweep(np.diff(qs, axis=0))
+        # joint space: the global bound; task space: the (tighter, still conservative) chord bound
+        steps = prob.sweep(np.diff(qs, axis=0)) if space == "joint" else edge_sweeps(qs)
         assert steps.max() <= prob.max_sweep + 1e-12
+        assert edge_sweeps(qs).max() <= prob.max_sweep + 1e-12
         assert prob.max_sweep < 0.005  # finer than the thinnest (5 mm) flange
 
 
@@ -136,5 +140,58 @@ def test_compiled_task_edges_match_reference(world2: World) -> None:
             n_ok += 1
             assert got.shape == ref.shape
             assert np.allclose(got, ref, atol=1e-9)
-            assert prob.sweep(np.diff(got, axis=0)).max() <= prob.max_sweep + 1e-12
+            assert edge_sweeps(got).max() <= prob.max_sweep + 1e-12
     assert n_ok > 30
+
+
+def test_task_edge_refinement_adds_only_new_samples(world2: World) -> None:
+    prob = make_problem(2, 0, "task", world=world2)
+    a = prob.start
+    b = a + np.array([0.03, -0.02, 0.04])
+    t, coarse, status = prob._task_edge.coarse(a, b, prob.max_sweep)
+    assert status == 0 and len(coarse) == int(np.ceil(np.linalg.norm(b - a) / prob.max_sweep)) + 1
+    qs, new, status = prob._task_edge.refine(a, b, t, coarse, prob.max_sweep)
+    assert status == 0 and len(qs) > len(coarse)
+    assert np.array_equal(qs[~new], coarse)  # the coarse samples survive, in order, unchanged
+    assert np.array_equal(qs, prob.edge_joints(a, b))
+
+
+def test_chord_sweep_bound_covers_true_motion() -> None:
+    # the bound must exceed the largest displacement of any capsule point over the linear joint step,
+    # measured on a fine time grid over sampled surface points; steps far larger than the planner's
+    cp0, cp1, crad, cframe, _ = ARM_CAPSULES
+    rng = np.random.default_rng(5)
+    dirs = rng.normal(size=(24, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    ts = np.linspace(0.0, 1.0, 33)
+    for scale in (0.01, 0.05, 0.2):
+        for _ in range(40):
+            qa = rng.uniform(rb.JOINT_LOWER, rb.JOINT_UPPER)
+            qb = qa + rng.normal(scale=scale, size=6)
+            bound = edge_sweeps(np.stack([qa, qb]))[0]
+            frames = rb.fk_frames(qa + ts[:, None] * (qb - qa))[:, cframe]
+            for c in range(len(crad)):
+                u = (cp0[c] + np.linspace(0, 1, 5)[:, None, None] * (cp1[c] - cp0[c]) + crad[c] * dirs).reshape(-1, 3)
+                pts = np.einsum("tij,kj->tki", frames[:, c, :3, :3], u) + frames[:, c, None, :3, 3]
+                assert np.linalg.norm(pts - pts[0], axis=-1).max() <= bound + 1e-12
+
+
+def test_compiled_segment_sweep_matches_numpy() -> None:
+    cp0, cp1, crad, cframe, _ = ARM_CAPSULES
+    radii = np.ascontiguousarray(rb.JOINT_UPPER * 0 + 0.5)
+    rng = np.random.default_rng(8)
+    qs = rng.uniform(rb.JOINT_LOWER, rb.JOINT_UPPER, size=(2, 6))
+    geo = []
+    for q in qs:
+        rr, oo, ends = np.empty((7, 3, 3)), np.empty((7, 3)), np.empty((len(crad), 2, 3))
+        sample_geometry_into(np.ascontiguousarray(q), MDH_ROWS, cp0, cp1, cframe, rr, oo, ends)
+        geo.append((rr, ends))
+    got = segment_sweep(qs[0], qs[1], geo[0][1], geo[1][1], geo[0][0], geo[1][0], crad, cframe, radii)
+    assert got == pytest.approx(edge_sweeps(qs, radii)[0], rel=1e-12)
+
+
+def test_compiled_manipulability_matches_numpy() -> None:
+    qs = np.random.default_rng(9).uniform(rb.JOINT_LOWER, rb.JOINT_UPPER, size=(200, 6))
+    got = np.array([manipulability_compiled(q) for q in qs])
+    assert np.allclose(got, rb.manipulability(qs), rtol=1e-9, atol=1e-15)
+    assert manipulability_compiled(np.zeros(6)) == pytest.approx(float(rb.manipulability(np.zeros(6))), abs=1e-15)

@@ -118,6 +118,9 @@ def test_sweep_radii_bound_link_geometry() -> None:
                     pw = np.einsum("nij,j->ni", link_frames[:, k], np.r_[p, 1.0])[:, :3] - axis_o
                     d = np.linalg.norm(pw - (pw * axis_z).sum(1, keepdims=True) * axis_z, axis=1) + prim.radius
                     assert d.max() <= r[i] + 1e-9
+                    # the curvature term of the chord bound needs r_i to bound the distance from the
+                    # frame origin too (robot.sweep)
+                    assert (np.linalg.norm(pw, axis=1) + prim.radius).max() <= r[i] + 1e-9
 
 
 def test_bad_inputs() -> None:

@@ -9,10 +9,11 @@ Two spaces:
 * ``joint`` — the 6-D configuration space inside the joint limits (the OMPL standard).
 
 Motion validity never steps over a thin member: consecutive checked configurations are chosen so that
-no point of the arm moves more than ``max_sweep`` (default 2.5 mm, half the thinnest 5 mm flange),
-using the conservative bound ``Σ_i r_i |Δq_i|`` where ``r_i`` bounds the distance of any arm point from
-joint axis ``i``. In task space the straight end-effector segment is sampled and refined until that
-holds; if IK jumps (a branch discontinuity near a singularity) the motion is invalid.
+no point of the arm moves more than ``max_sweep`` (default 2.5 mm, half the thinnest 5 mm flange).
+In joint space the bound is the global ``Σ_i r_i |Δq_i|`` (``r_i`` bounds the distance of any arm point
+from joint axis ``i``); in task space the straight end-effector segment is sampled and refined until the
+tighter configuration-dependent bound of :mod:`towerbench.robot.sweep` holds for every step; if IK jumps
+(a branch discontinuity near a singularity) the motion is invalid.
 """
 
 from __future__ import annotations
@@ -25,7 +26,15 @@ from towerbench import robot as rb
 from towerbench.collision.order import bisection_order
 from towerbench.errors import ConfigError, InvalidStateError
 from towerbench.queries import Query, get_query
-from towerbench.robot.ik_compiled import ik_branch_compiled, task_edge_compiled
+from towerbench.robot.fk_compiled import manipulability_compiled
+from towerbench.robot.ik_compiled import (
+    MAX_JOINT_JUMP,
+    MAX_SAMPLES_FACTOR,
+    MAX_SAMPLES_MIN,
+    TaskEdge,
+    ik_branch_compiled,
+)
+from towerbench.robot.sweep import MAX_LINK_RADIUS, edge_sweeps, joint_sweep_radii
 from towerbench.types import BoolArray, FloatArray, State
 from towerbench.world import World
 
@@ -33,25 +42,13 @@ SPACES = ("task", "joint")
 COLLISION_BACKENDS = ("fast", "exact")
 #: Longest distance any arm point may move between two checked configurations (m).
 DEFAULT_MAX_SWEEP = 0.0025
-#: Upper bound of the arm's collision radii (m); checked against the robot geometry in the tests.
-MAX_LINK_RADIUS = 0.07
+
+__all__ = ["MAX_LINK_RADIUS", "PlanningProblem", "arm_reach", "joint_sweep_radii", "make_problem"]
 
 
 def arm_reach() -> float:
     """Distance from the shoulder (joint 2) to the farthest tool-tip position (m)."""
     return float(rb.MDH_A[2] + rb.MDH_D[3] + rb.MDH_D[5] + rb.TOOL_LENGTH)
-
-
-def joint_sweep_radii() -> FloatArray:
-    """Conservative ``r_i``: an upper bound on the distance of any arm point from joint axis ``i``.
-
-    It is the length of the kinematic chain beyond joint ``i`` (MDH offsets, the tool) plus the largest
-    collision radius, with 2 cm slack for geometry that extends behind a joint.
-    """
-    seg = np.hypot(rb.MDH_A, rb.MDH_D)  # offset frame i-1 -> frame i
-    # distance beyond joint i: offsets of frames i+1..6 plus the tool
-    beyond = np.array([seg[i + 1 :].sum() for i in range(6)]) + rb.TOOL_LENGTH
-    return beyond + MAX_LINK_RADIUS + 0.02
 
 
 class PlanningProblem:
@@ -96,6 +93,7 @@ class PlanningProblem:
         self.n_ik_failures = 0
         base_rot = world.base_pose[:3, :3]
         self._tool_rot_base = base_rot.T @ np.asarray(query.tool_rotation, float)
+        self._task_edge = TaskEdge(self._tool_rot_base, world.base_pose, query.branch, self._radii)
         if space == "task":
             self.dim = 3
             shoulder = world.base_pose[:3, :3] @ np.array([0.0, 0.0, rb.MDH_D[0]]) + world.base_pose[:3, 3]
@@ -154,8 +152,7 @@ class PlanningProblem:
         """Joint vector of state ``x`` (task: IK on the query's branch), or None if unreachable."""
         if self.space == "joint":
             return np.asarray(x, float)
-        q = self._ik(np.asarray(x, float)[None])[0]
-        return None if np.isnan(q).any() else q
+        return self._task_edge.ik(x)
 
     def to_joints_batch(self, xs: FloatArray) -> FloatArray:
         """Joint vectors of rows of ``xs``; rows without IK are NaN."""
@@ -184,7 +181,9 @@ class PlanningProblem:
         return ok
 
     def sweep(self, dq: FloatArray) -> FloatArray:
-        """Conservative bound on arm-point displacement for joint steps ``dq`` (rows)."""
+        """Global conservative bound on arm-point displacement for joint steps ``dq`` (rows).
+
+        Task-space edges use the tighter :func:`towerbench.robot.sweep.edge_sweeps` instead."""
         return np.abs(np.atleast_2d(dq)) @ self._radii
 
     def edge_joints(self, a: State, b: State, max_sweep: float | None = None) -> FloatArray | None:
@@ -199,9 +198,7 @@ class PlanningProblem:
             n = max(1, math.ceil(float(self.sweep(b - a)[0]) / max_sweep))
             t = np.linspace(0.0, 1.0, n + 1)[:, None]
             return a + t * (b - a)
-        qs, status = task_edge_compiled(
-            a, b, self._tool_rot_base, self._world.base_pose, self.query.branch, max_sweep, self._radii
-        )
+        qs, status = self._task_edge.joints(a, b, max_sweep)
         if status == 1:
             self.n_ik_failures += 1
         return qs if status == 0 else None
@@ -211,22 +208,27 @@ class PlanningProblem:
         max_sweep = self.max_sweep if max_sweep is None else max_sweep
         a = np.asarray(a, float)
         b = np.asarray(b, float)
-        # task space: sample the segment, refine where IK moves the arm too far per step; one IK call
-        # per round, vectorized subdivision (segments needing k parts get k-1 new samples)
+        # task space: sample the segment, refine where the arm may move too far per step (the
+        # configuration-dependent bound); vectorized subdivision (segments needing k parts get k-1 samples)
         n = max(1, math.ceil(float(np.linalg.norm(b - a)) / max_sweep))
         t = np.linspace(0.0, 1.0, n + 1)
-        for _ in range(6):
+        n_coarse = n + 1
+        for _ in range(8):
             qs = self._ik(a + t[:, None] * (b - a))
             if np.isnan(qs).any():
                 self.n_ik_failures += 1
                 return None
-            k = np.ceil(self.sweep(np.diff(qs, axis=0)) / max_sweep).astype(int)
+            k = np.ceil(edge_sweeps(qs, self._radii) / max_sweep).astype(int)
             if (k <= 1).all():
                 return qs
             dt = np.diff(t)
             if (dt[k > 1] < 1e-7).any():  # IK jumps: branch discontinuity
                 return None
+            if (np.abs(np.diff(qs, axis=0))[k > 1] > MAX_JOINT_JUMP).any():  # a wrap or branch flip
+                return None
             k = np.maximum(k, 1)
+            if k.sum() + 1 > max(MAX_SAMPLES_MIN, MAX_SAMPLES_FACTOR * n_coarse):
+                return None
             seg = np.repeat(np.arange(len(k)), k)
             frac = (np.arange(len(seg)) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
             t = np.append(t[seg] + frac * dt[seg], 1.0)
@@ -254,8 +256,25 @@ class PlanningProblem:
         b = np.asarray(b, float)
         if not (self._in_bounds(np.stack([a, b])).all()):
             return False
+        if self.space == "task":
+            return self._task_motion_valid(a, b)
         qs = self.edge_joints(a, b)
         return qs is not None and self._configs_free(qs)
+
+    def _task_motion_valid(self, a: FloatArray, b: FloatArray) -> bool:
+        # early out: the unrefined samples (one per max_sweep of tool travel) are configurations of the
+        # motion too, and most invalid motions already collide at one of them; only then refine (most of
+        # the IK work) and check the added samples
+        t, coarse, status = self._task_edge.coarse(a, b, self.max_sweep)
+        if status != 0:
+            self.n_ik_failures += 1
+            return False
+        if not self._configs_free(coarse):
+            return False
+        qs, new, status = self._task_edge.refine(a, b, t, coarse, self.max_sweep)
+        if status == 1:
+            self.n_ik_failures += 1
+        return status == 0 and self._configs_free(qs[new])
 
     def is_motion_valid_batch(self, a: FloatArray, b: FloatArray) -> BoolArray:
         a = np.atleast_2d(a)
@@ -273,7 +292,7 @@ class PlanningProblem:
         return rb.jacobian(np.asarray(q, float))
 
     def manipulability(self, q: FloatArray) -> float:
-        return float(rb.manipulability(np.asarray(q, float)))
+        return manipulability_compiled(q)
 
     def manipulability_batch(self, qs: FloatArray) -> FloatArray:
         """Yoshikawa manipulability of rows of ``qs``."""

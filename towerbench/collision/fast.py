@@ -35,6 +35,8 @@ from towerbench.collision.order import bisection_order
 from towerbench.collision.spheres import DEFAULT_MAX_INFLATION, LINK_FRAME, ArmSpheres, arm_spheres
 from towerbench.errors import ConfigError
 from towerbench.robot import geometry as geo
+from towerbench.robot.fk_compiled import MDH_ROWS, fk_into
+from towerbench.robot.sweep import ARM_CAPSULES
 from towerbench.tower import primitives as tp
 from towerbench.types import BoolArray, FloatArray
 
@@ -120,37 +122,8 @@ def _sdf(j: int, kind: np.ndarray, rot: np.ndarray, ctr: np.ndarray, par: np.nda
 
 
 @njit(cache=True, inline="always")
-def _fk(q: np.ndarray, mdh: np.ndarray, rr: np.ndarray, oo: np.ndarray) -> None:
-    """MDH frames 0..6 (rotation ``rr[i]``, origin ``oo[i]``) in the base frame; ``mdh`` rows ca, sa, a, d, off."""
-    for i in range(3):
-        for k in range(3):
-            rr[0, i, k] = 1.0 if i == k else 0.0
-        oo[0, i] = 0.0
-    for i in range(6):
-        th = q[i] + mdh[4, i]
-        ct = math.cos(th)
-        st = math.sin(th)
-        ca = mdh[0, i]
-        sa = mdh[1, i]
-        a = mdh[2, i]
-        d = mdh[3, i]
-        # T = RotX(alpha) TransX(a) RotZ(theta) TransZ(d)
-        t00, t01, t02, t03 = ct, -st, 0.0, a
-        t10, t11, t12, t13 = st * ca, ct * ca, -sa, -sa * d
-        t20, t21, t22, t23 = st * sa, ct * sa, ca, ca * d
-        for r in range(3):
-            p0 = rr[i, r, 0]
-            p1 = rr[i, r, 1]
-            p2 = rr[i, r, 2]
-            rr[i + 1, r, 0] = p0 * t00 + p1 * t10 + p2 * t20
-            rr[i + 1, r, 1] = p0 * t01 + p1 * t11 + p2 * t21
-            rr[i + 1, r, 2] = p0 * t02 + p1 * t12 + p2 * t22
-            oo[i + 1, r] = p0 * t03 + p1 * t13 + p2 * t23 + oo[i, r]
-
-
-@njit(cache=True, inline="always")
 def _sphere_world(q, mdh, sc, sf, rr, oo, out) -> None:  # noqa: ANN001
-    _fk(q, mdh, rr, oo)
+    fk_into(q, mdh, rr, oo)
     for i in range(sc.shape[0]):
         f = sf[i]
         for r in range(3):
@@ -412,22 +385,6 @@ def _pack_robot_static(lead_screw: float) -> tuple[tuple[np.ndarray, ...], list[
     return packed, owner
 
 
-def _arm_capsules() -> tuple[np.ndarray, ...]:
-    """The arm's capsules in MDH frames: ends ``p0``, ``p1``, radius, frame, per-link start offsets."""
-    p0, p1, rad, frame, start = [], [], [], [], [0]
-    for name in rb.ARM_LINKS:
-        shift = np.array([0.0, 0.0, rb.TOOL_LENGTH if name == "tool" else 0.0])
-        for prim in rb.LINK_GEOMETRY[name].primitives:
-            if not isinstance(prim, geo.Capsule):
-                raise ConfigError(f"arm link {name} has a {type(prim).__name__}: only capsules are supported")
-            p0.append(np.asarray(prim.p0, float) + shift)
-            p1.append(np.asarray(prim.p1, float) + shift)
-            rad.append(prim.radius)
-            frame.append(LINK_FRAME[name])
-        start.append(len(rad))
-    return np.array(p0), np.array(p1), np.array(rad), np.array(frame, np.int64), np.array(start, np.int64)
-
-
 def _translation(x: float, y: float, z: float) -> FloatArray:
     t = np.eye(4)
     t[:3, 3] = (x, y, z)
@@ -510,7 +467,7 @@ class FastChecker:
         self.spheres: ArmSpheres = arm_spheres(max_inflation)
         self.n_checks = 0
         sp = self.spheres
-        mdh = np.stack([np.cos(rb.MDH_ALPHA), np.sin(rb.MDH_ALPHA), rb.MDH_A, rb.MDH_D, rb.MDH_OFFSET]).astype(float)
+        mdh = MDH_ROWS
         n_links = len(sp.link_names)
         lstart = np.searchsorted(sp.link, np.arange(n_links + 1)).astype(np.int64)
         lbc = np.zeros((n_links, 3))
@@ -521,7 +478,7 @@ class FastChecker:
             lbc[k] = 0.5 * (c.min(axis=0) + c.max(axis=0))
             lbr[k] = float(np.max(np.linalg.norm(c - lbc[k], axis=1) + r)) + 1e-9
             lbf[k] = sp.frame[lstart[k]]
-        caps = _arm_capsules()
+        caps = ARM_CAPSULES
         self._arm = (mdh, sp.centers, sp.radii, sp.frame, sp.link, lbc, lbr, lbf, lstart, *caps)
         r_max = float(sp.radii.max())
         half_diag = 0.5 * math.sqrt(3.0) * cell

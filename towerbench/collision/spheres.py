@@ -19,15 +19,13 @@ import numpy as np
 
 from towerbench import robot as rb
 from towerbench.robot.geometry import Box, Capsule, Cylinder, Primitive, rpy_matrix
+from towerbench.robot.sweep import LINK_FRAME
 from towerbench.types import FloatArray
 
 #: Default bound on how far a covering sphere sticks out of the covered capsule (m).
 DEFAULT_MAX_INFLATION = 0.002
 #: Added to every covering radius against floating-point round-off (m).
 COVER_EPS = 1e-6
-#: MDH frame (index into :func:`towerbench.robot.fk_frames`) that carries each arm link; the tool rides on
-#: frame 6, offset ``TOOL_LENGTH`` along z6.
-LINK_FRAME: dict[str, int] = {"link1": 1, "link2": 2, "link3": 3, "link4": 4, "link5": 5, "link6": 6, "tool": 6}
 
 
 def capsule_spheres(

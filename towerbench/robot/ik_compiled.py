@@ -23,9 +23,18 @@ from towerbench.robot.mdh import (
     UPPER_ARM,
     WRIST_TO_FLANGE,
 )
+from towerbench.robot.fk_compiled import MDH_ROWS
+from towerbench.robot.sweep import ARM_CAPSULES, sample_geometry_into, segment_sweep
 from towerbench.types import BoolArray, FloatArray
 
 _SING_EPS = 1e-12
+#: A task edge whose refinement needs more than ``max(MAX_SAMPLES_MIN, MAX_SAMPLES_FACTOR · coarse
+#: samples)`` samples is rejected (status 3): at 2.5 mm per step that is metres of arm sweep.
+MAX_SAMPLES_MIN = 4096
+MAX_SAMPLES_FACTOR = 16
+#: A joint turning more than this (rad) between two samples at most ``max_sweep`` of tool travel apart is an
+#: IK jump: a wrap at a joint limit or a branch flip at a singularity (status 2, the edge is rejected).
+MAX_JOINT_JUMP = 1.0
 _TWO_PI = 2.0 * math.pi
 _CONSTS = (
     np.ascontiguousarray(MDH_ALPHA, dtype=np.float64), np.ascontiguousarray(MDH_OFFSET, dtype=np.float64),
@@ -124,74 +133,181 @@ def _ik_loop(
     return out, ok
 
 
+@njit(cache=True, inline="always")
+def _ik_on_segment(
+    t: float, a: np.ndarray, d: np.ndarray, rot: np.ndarray, base_r: np.ndarray, base_t: np.ndarray, branch: int,
+    alpha: np.ndarray, offset: np.ndarray, lower: np.ndarray, upper: np.ndarray, l2: float, l3: float,
+    sh_h: float, wrist: float, r03: np.ndarray, r36: np.ndarray, out: np.ndarray,
+) -> bool:
+    """IK of the tool-tip point ``a + t d`` (world frame) into ``out``; False when it has none."""
+    wx = a[0] + t * d[0] - base_t[0]
+    wy = a[1] + t * d[1] - base_t[1]
+    wz = a[2] + t * d[2] - base_t[2]
+    # base-frame position: base_rᵀ (p - base_t)
+    px = base_r[0, 0] * wx + base_r[1, 0] * wy + base_r[2, 0] * wz
+    py = base_r[0, 1] * wx + base_r[1, 1] * wy + base_r[2, 1] * wz
+    pz = base_r[0, 2] * wx + base_r[1, 2] * wy + base_r[2, 2] * wz
+    return _ik_point(rot, px, py, pz, branch, alpha, offset, lower, upper, l2, l3, sh_h, wrist, r03, r36, out)
+
+
 @njit(cache=True)
-def _task_edge(
-    a: np.ndarray, b: np.ndarray, rot: np.ndarray, base_r: np.ndarray, base_t: np.ndarray, branch: int,
-    max_sweep: float, radii: np.ndarray, max_rounds: int, alpha: np.ndarray, offset: np.ndarray,
-    lower: np.ndarray, upper: np.ndarray, l2: float, l3: float, sh_h: float, wrist: float,
-) -> tuple[np.ndarray, int]:
-    """Joint configurations along the straight tool-tip segment a→b (world frame), refined until no arm
-    point moves more than ``max_sweep`` per step (bound Σ r_i |Δq_i|). Status: 0 ok, 1 IK failure,
-    2 IK discontinuity, 3 no convergence (the configurations are then empty)."""
+def _ik_world(
+    x: np.ndarray, rot: np.ndarray, base_r: np.ndarray, base_t: np.ndarray, branch: int, alpha: np.ndarray,
+    offset: np.ndarray, lower: np.ndarray, upper: np.ndarray, l2: float, l3: float, sh_h: float, wrist: float,
+) -> tuple[np.ndarray, bool]:
+    q = np.empty(6)
+    ok = _ik_on_segment(0.0, x, x, rot, base_r, base_t, branch, alpha, offset, lower, upper, l2, l3, sh_h, wrist,
+                        np.empty((3, 3)), np.empty((3, 3)), q)
+    return q, ok
+
+
+@njit(cache=True)
+def _task_edge_coarse(
+    a: np.ndarray, b: np.ndarray, step: float, rot: np.ndarray, base_r: np.ndarray, base_t: np.ndarray,
+    branch: int, alpha: np.ndarray, offset: np.ndarray, lower: np.ndarray, upper: np.ndarray, l2: float,
+    l3: float, sh_h: float, wrist: float,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """IK at ``t = 0, 1/n, …, 1`` along the tool-tip segment a→b, one sample per ``step`` of tool travel:
+    ``(t, q, status)`` with status 0 ok, 1 IK failure (then empty)."""
     d = b - a
-    n = max(1, int(math.ceil(math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) / max_sweep)))
-    t = np.linspace(0.0, 1.0, n + 1)
+    m = max(1, int(math.ceil(math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) / step))) + 1
+    t = np.linspace(0.0, 1.0, m)
     r03 = np.empty((3, 3))
     r36 = np.empty((3, 3))
+    qs = np.empty((m, 6))
+    for i in range(m):
+        if not _ik_on_segment(t[i], a, d, rot, base_r, base_t, branch, alpha, offset, lower, upper, l2, l3,
+                              sh_h, wrist, r03, r36, qs[i]):
+            return t[:0], qs[:0], 1
+    return t, qs, 0
+
+
+@njit(cache=True)
+def _task_edge_refine(
+    a: np.ndarray, b: np.ndarray, t: np.ndarray, qs: np.ndarray, max_sweep: float, radii: np.ndarray,
+    max_rounds: int, mdh: np.ndarray, cp0: np.ndarray, cp1: np.ndarray, crad: np.ndarray, cframe: np.ndarray,
+    rot: np.ndarray, base_r: np.ndarray, base_t: np.ndarray, branch: int, alpha: np.ndarray, offset: np.ndarray,
+    lower: np.ndarray, upper: np.ndarray, l2: float, l3: float, sh_h: float, wrist: float,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Refine the samples ``(t, qs)`` of the segment a→b until no arm point moves more than ``max_sweep``
+    per step (the chord + curvature bound of :func:`towerbench.robot.sweep.segment_sweep`); only new
+    samples are solved in each round. Returns ``(qs, new, status)``: ``new`` marks the samples not in the
+    input; status 0 ok, 1 IK failure, 2 IK discontinuity, 3 no convergence (then empty)."""
+    d = b - a
+    m = t.shape[0]
+    r03 = np.empty((3, 3))
+    r36 = np.empty((3, 3))
+    oo = np.empty((7, 3))
+    nc = crad.shape[0]
+    ends = np.empty((m, nc, 2, 3))
+    rots = np.empty((m, 7, 3, 3))
+    new = np.zeros(m, dtype=np.bool_)
     empty = np.empty((0, 6))
+    none = np.zeros(0, dtype=np.bool_)
+    for i in range(m):
+        sample_geometry_into(qs[i], mdh, cp0, cp1, cframe, rots[i], oo, ends[i])
     for _ in range(max_rounds):
-        m = t.shape[0]
-        qs = np.empty((m, 6))
-        for i in range(m):
-            wx = a[0] + t[i] * d[0] - base_t[0]
-            wy = a[1] + t[i] * d[1] - base_t[1]
-            wz = a[2] + t[i] * d[2] - base_t[2]
-            # base-frame position: base_rᵀ (p - base_t)
-            px = base_r[0, 0] * wx + base_r[1, 0] * wy + base_r[2, 0] * wz
-            py = base_r[0, 1] * wx + base_r[1, 1] * wy + base_r[2, 1] * wz
-            pz = base_r[0, 2] * wx + base_r[1, 2] * wy + base_r[2, 2] * wz
-            if not _ik_point(rot, px, py, pz, branch, alpha, offset, lower, upper, l2, l3, sh_h, wrist,
-                             r03, r36, qs[i]):
-                return empty, 1
         ks = np.empty(m - 1, dtype=np.int64)
         total = 1
         done = True
         for i in range(m - 1):
-            s = 0.0
-            for j in range(6):
-                s += radii[j] * abs(qs[i + 1, j] - qs[i, j])
-            k = int(math.ceil(s / max_sweep))
+            sweep = segment_sweep(qs[i], qs[i + 1], ends[i], ends[i + 1], rots[i], rots[i + 1], crad, cframe, radii)
+            k = int(math.ceil(sweep / max_sweep))
             if k > 1:
                 done = False
                 if t[i + 1] - t[i] < 1e-7:
-                    return empty, 2
+                    return empty, none, 2
+                for j in range(6):
+                    if abs(qs[i + 1, j] - qs[i, j]) > MAX_JOINT_JUMP:
+                        return empty, none, 2
             ks[i] = max(k, 1)
             total += ks[i]
         if done:
-            return qs, 0
+            return qs, new, 0
+        if total > max(MAX_SAMPLES_MIN, MAX_SAMPLES_FACTOR * t.shape[0]):
+            # the arm would sweep metres for centimetres of tool travel: an IK jump (branch flip) or a
+            # near-singular stretch no real arm tracks; refining further costs milliseconds per edge
+            return empty, none, 3
         nt = np.empty(total)
+        nq = np.empty((total, 6))
+        nends = np.empty((total, nc, 2, 3))
+        nrots = np.empty((total, 7, 3, 3))
+        nnew = np.ones(total, dtype=np.bool_)
         c = 0
-        for i in range(m - 1):
-            for j in range(ks[i]):
+        for i in range(m):
+            nt[c] = t[i]
+            nq[c] = qs[i]
+            nends[c] = ends[i]
+            nrots[c] = rots[i]
+            nnew[c] = new[i]
+            c += 1
+            if i == m - 1:
+                break
+            for j in range(1, ks[i]):
                 nt[c] = t[i] + (t[i + 1] - t[i]) * j / ks[i]
+                if not _ik_on_segment(nt[c], a, d, rot, base_r, base_t, branch, alpha, offset, lower, upper,
+                                      l2, l3, sh_h, wrist, r03, r36, nq[c]):
+                    return empty, none, 1
+                sample_geometry_into(nq[c], mdh, cp0, cp1, cframe, nrots[c], oo, nends[c])
                 c += 1
-        nt[c] = 1.0
-        t = nt
-    return empty, 3
+        t, qs, ends, rots, new, m = nt, nq, nends, nrots, nnew, total
+    return empty, none, 3
 
 
-def task_edge_compiled(
-    a: FloatArray, b: FloatArray, tool_rot_base: FloatArray, base_pose: FloatArray, branch: int,
-    max_sweep: float, radii: FloatArray, max_rounds: int = 6,
-) -> tuple[FloatArray, int]:
-    """Compiled task-space edge: see :func:`_task_edge` (the same refinement as the numpy reference,
-    :meth:`towerbench.problem.PlanningProblem.edge_joints_reference`)."""
-    return _task_edge(
-        np.ascontiguousarray(a, dtype=np.float64), np.ascontiguousarray(b, dtype=np.float64),
-        np.ascontiguousarray(tool_rot_base, dtype=np.float64), np.ascontiguousarray(base_pose[:3, :3]),
-        np.ascontiguousarray(base_pose[:3, 3]), int(branch), float(max_sweep),
-        np.ascontiguousarray(radii, dtype=np.float64), int(max_rounds), *_CONSTS,
-    )
+class TaskEdge:
+    """Compiled task-space edges of one query: joint samples along straight tool-tip segments.
+
+    The tool keeps the query's orientation and the arm the query's IK branch. Consecutive samples move no
+    arm point more than ``max_sweep`` (the chord + curvature bound of :mod:`towerbench.robot.sweep`); the
+    numpy reference is :meth:`towerbench.problem.PlanningProblem.edge_joints_reference`.
+
+    Args:
+        tool_rot_base: Tool orientation in the arm's base frame (3, 3).
+        base_pose: Arm base pose in the world (4, 4).
+        branch: IK branch (0..7).
+        radii: Global sweep radii (:func:`towerbench.robot.sweep.joint_sweep_radii`).
+        max_rounds: Refinement rounds before giving up (status 3).
+    """
+
+    def __init__(
+        self, tool_rot_base: FloatArray, base_pose: FloatArray, branch: int, radii: FloatArray, max_rounds: int = 8
+    ) -> None:
+        if not 0 <= branch < 8:
+            raise ValueError(f"branch must be in 0..7, got {branch}")
+        pose = np.asarray(base_pose, dtype=np.float64)
+        self._ik_args = (
+            np.ascontiguousarray(tool_rot_base, dtype=np.float64), np.ascontiguousarray(pose[:3, :3]),
+            np.ascontiguousarray(pose[:3, 3]), int(branch), *_CONSTS,
+        )
+        self._sweep_args = (np.ascontiguousarray(radii, dtype=np.float64), int(max_rounds), MDH_ROWS, *ARM_CAPSULES[:4])
+
+    def ik(self, x: FloatArray) -> FloatArray | None:
+        """Joints placing the tool tip at world point ``x`` (3,), or None outside reach or the joint limits."""
+        q, ok = _ik_world(_vec3(x), *self._ik_args)
+        return q if ok else None
+
+    def coarse(self, a: FloatArray, b: FloatArray, step: float) -> tuple[FloatArray, FloatArray, int]:
+        """``(t, q, status)``: IK samples one ``step`` of tool travel apart (status 0 ok, 1 IK failure)."""
+        return _task_edge_coarse(_vec3(a), _vec3(b), float(step), *self._ik_args)
+
+    def refine(
+        self, a: FloatArray, b: FloatArray, t: FloatArray, qs: FloatArray, max_sweep: float
+    ) -> tuple[FloatArray, BoolArray, int]:
+        """``(q, new, status)``: :func:`_task_edge_refine` of the samples ``(t, qs)`` of :meth:`coarse`."""
+        return _task_edge_refine(_vec3(a), _vec3(b), t, qs, float(max_sweep), *self._sweep_args, *self._ik_args)
+
+    def joints(self, a: FloatArray, b: FloatArray, max_sweep: float) -> tuple[FloatArray, int]:
+        """``(q, status)``: the refined samples of segment a→b (status as :func:`_task_edge_refine`)."""
+        a, b = _vec3(a), _vec3(b)
+        t, qs, status = _task_edge_coarse(a, b, float(max_sweep), *self._ik_args)
+        if status != 0:
+            return qs, status
+        qs, _, status = _task_edge_refine(a, b, t, qs, float(max_sweep), *self._sweep_args, *self._ik_args)
+        return qs, status
+
+
+def _vec3(x: FloatArray) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=np.float64)
 
 
 def ik_branch_compiled(poses: FloatArray, branch: int) -> tuple[FloatArray, BoolArray]:
