@@ -40,6 +40,10 @@ Choices where the seed is silent or ambiguous (documented here, tested in tests/
 * Connect uses the plain nearest node (it aims at one given state).
 * Pruning after an improvement of more than ``prune_threshold`` (relative): nodes with
   ``g(x) + ‖x − other root‖ > c_best`` and their subtrees are removed.
+* Stop rule (the paper gives no ``iter_max``): ``iter_max`` caps all iterations (default none), and
+  ``refine_iterations`` caps the iterations after the first connection (default 15), so the search runs
+  until it connects (or the run's Budget ends) and then refines for a fixed number of iterations —
+  deterministic for a seed, and the same for the three switch settings.
 * Auto parameters (``null`` in the configs): ``step_size`` = 5 % of the bounds' diagonal,
   ``L_step`` = ``step_size``, ``rewire_radius`` = 2·``step_size``, ``gamma`` = the RRT* constant
   2(1 + 1/d)^(1/d)(μ(bounds)/ζ_d)^(1/d).
@@ -199,9 +203,10 @@ class RRTStarConnectCore(Planner):
     """
 
     defaults: ClassVar[dict[str, Any]] = {
-        # the paper gives no iter_max; 200 lets the informed phase refine for ~200 iterations here
-        "iter_max": 200,
-        "refine_iterations": None,
+        # the paper gives no iter_max; the search runs until the first connection (or the Budget), then
+        # refine_iterations more iterations (the informed phase): docs/planners.md gives the measurements
+        "iter_max": None,
+        "refine_iterations": 15,
         "step_size": None,
         "L_step": None,
         "eta": 0.05,

@@ -19,9 +19,10 @@ WALL_OPT_3D = 2 * math.hypot(0.35, 0.15) + 0.1  # through the hole's lower edge 
 
 
 def _planner(name: str, **params: object):
-    """The planner without its benchmark iteration cap (these tests stop on the budget instead)."""
-    if "iter_max" in get_planner_class(name).defaults:
-        params.setdefault("iter_max", None)
+    """The planner without its iteration caps (these tests stop on the budget instead)."""
+    for cap in ("iter_max", "refine_iterations"):
+        if cap in get_planner_class(name).defaults:
+            params.setdefault(cap, None)
     return make_planner(name, **params)
 
 
@@ -207,3 +208,20 @@ def test_empty_world_bbirrt_fast_and_short() -> None:
     _assert_valid_solution(res, prob)
     # the beetles lead both trees straight at each other: near-straight first solution
     assert res.cost < 1.05 * np.linalg.norm(prob.goal - prob.start)
+
+
+def test_default_stop_rule_is_deterministic_in_fresh_processes() -> None:
+    # bbirrt's defaults stop refine_iterations after the first connection: an iteration-based stop, so a
+    # seed gives the same path in a fresh process, on the real tower problem with the compiled checker
+    code = (
+        "from towerbench.planner import Budget, make_planner\n"
+        "from towerbench.problem import make_problem\n"
+        "r = make_planner('bbirrt').solve(make_problem(2, 0), Budget(time_limit=60.0), 7)\n"
+        "print(r.status.value, r.iterations, r.extra['connections'] > 0, r.path.tobytes().hex())\n"
+    )
+    outs = [
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+        for _ in range(2)
+    ]
+    assert outs[0].startswith("exact ")
+    assert outs[0] == outs[1]
