@@ -11,10 +11,10 @@ import pytest
 from towerbench import robot as rb
 from towerbench.errors import AssetError, ConfigError, InvalidStateError, QueryError
 from towerbench.problem import PlanningProblem, make_problem
-from towerbench.robot.fk_compiled import MDH_ROWS, manipulability_compiled
-from towerbench.robot.sweep import ARM_CAPSULES, edge_sweeps, sample_geometry_into, segment_sweep
 from towerbench.problem_api import ProblemAPI
 from towerbench.queries import Query, load_queries, query_file
+from towerbench.robot.fk_compiled import MDH_ROWS, manipulability_compiled
+from towerbench.robot.sweep import ARM_CAPSULES, edge_sweeps, sample_geometry_into, segment_sweep
 from towerbench.world import World
 
 

@@ -28,9 +28,9 @@ from towerbench.errors import ConfigError, InvalidStateError
 from towerbench.queries import Query, get_query
 from towerbench.robot.fk_compiled import manipulability_compiled
 from towerbench.robot.ik_compiled import (
-    MAX_JOINT_JUMP,
     MAX_SAMPLES_FACTOR,
     MAX_SAMPLES_MIN,
+    MAX_SPLIT,
     TaskEdge,
     ik_branch_compiled,
 )
@@ -224,9 +224,7 @@ class PlanningProblem:
             dt = np.diff(t)
             if (dt[k > 1] < 1e-7).any():  # IK jumps: branch discontinuity
                 return None
-            if (np.abs(np.diff(qs, axis=0))[k > 1] > MAX_JOINT_JUMP).any():  # a wrap or branch flip
-                return None
-            k = np.maximum(k, 1)
+            k = np.clip(k, 1, MAX_SPLIT)
             if k.sum() + 1 > max(MAX_SAMPLES_MIN, MAX_SAMPLES_FACTOR * n_coarse):
                 return None
             seg = np.repeat(np.arange(len(k)), k)

@@ -12,6 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
+from towerbench.robot.fk_compiled import MDH_ROWS
 from towerbench.robot.mdh import (
     FOREARM,
     JOINT_LOWER,
@@ -23,7 +24,6 @@ from towerbench.robot.mdh import (
     UPPER_ARM,
     WRIST_TO_FLANGE,
 )
-from towerbench.robot.fk_compiled import MDH_ROWS
 from towerbench.robot.sweep import ARM_CAPSULES, sample_geometry_into, segment_sweep
 from towerbench.types import BoolArray, FloatArray
 
@@ -32,9 +32,8 @@ _SING_EPS = 1e-12
 #: samples)`` samples is rejected (status 3): at 2.5 mm per step that is metres of arm sweep.
 MAX_SAMPLES_MIN = 4096
 MAX_SAMPLES_FACTOR = 16
-#: A joint turning more than this (rad) between two samples at most ``max_sweep`` of tool travel apart is an
-#: IK jump: a wrap at a joint limit or a branch flip at a singularity (status 2, the edge is rejected).
-MAX_JOINT_JUMP = 1.0
+#: Most parts one step of a task edge is split into per refinement round.
+MAX_SPLIT = 64
 _TWO_PI = 2.0 * math.pi
 _CONSTS = (
     np.ascontiguousarray(MDH_ALPHA, dtype=np.float64), np.ascontiguousarray(MDH_OFFSET, dtype=np.float64),
@@ -215,12 +214,11 @@ def _task_edge_refine(
             k = int(math.ceil(sweep / max_sweep))
             if k > 1:
                 done = False
-                if t[i + 1] - t[i] < 1e-7:
+                if t[i + 1] - t[i] < 1e-7:  # IK jumps (a wrap at a joint limit, a branch flip)
                     return empty, none, 2
-                for j in range(6):
-                    if abs(qs[i + 1, j] - qs[i, j]) > MAX_JOINT_JUMP:
-                        return empty, none, 2
-            ks[i] = max(k, 1)
+            # at most MAX_SPLIT parts per round: a jump asks for thousands of samples per round, a capped
+            # split finds it by the spacing test above within a few rounds
+            ks[i] = min(max(k, 1), MAX_SPLIT)
             total += ks[i]
         if done:
             return qs, new, 0

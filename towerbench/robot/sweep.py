@@ -34,7 +34,7 @@ from numba import njit
 
 from towerbench.errors import ConfigError
 from towerbench.robot import geometry as geo
-from towerbench.robot.fk_compiled import MDH_ROWS, fk_into
+from towerbench.robot.fk_compiled import fk_into
 from towerbench.robot.kinematics import fk_frames
 from towerbench.robot.mdh import MDH_A, MDH_D, TOOL_LENGTH
 from towerbench.types import FloatArray
