@@ -16,7 +16,8 @@ seed: 0                # trial seeds derive from (seed, region, query, run)
 queries: null          # indices into the region's query set, e.g. [0,3]; null: all
 margin: 0.005          # collision margin (m)
 collision: fast        # fast (conservative numba spheres) | exact (PyBullet); paths are always re-checked exactly
-query_file: null       # optional path to a user query file (towerbench-queries/1 format)
+query_file: null       # optional path to a user query file (towerbench-queries/1 format); named = the paper's Tests A/B
+execute: false         # execute every successful path in simulation (TOPP-RA + PyBullet) and record the outcome
 record: true           # MCAP recording when towerbench.bench.recording is installed
 resume: true           # skip trials already in this output dir's results.jsonl
 progress: true         # progress bar on stderr

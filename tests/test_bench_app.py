@@ -436,3 +436,44 @@ def test_real_tower_bbirrt_region2(tmp_path: Path, plugin_dir: Path) -> None:
     assert rec["collision_checks"] > 0 or rec["status"] in ("invalid_start", "invalid_goal")
     if rec["success"]:
         assert rec["cost_cm"] > 0 and len(rec["joint_path"][0]) == 6
+
+
+def test_named_queries_with_execution_reach_the_leaderboard(tmp_path: Path, plugin_dir: Path) -> None:
+    """``query_file=named execute=true``: Tests A/B planned and executed, then the measured Table 6 rows."""
+    reason = _tower_ready()
+    if reason:
+        pytest.skip(reason)
+    out = tmp_path / "results" / "bbirrt"
+    proc = towerbench(
+        ["run", "planner=bbirrt", "region=1", "query_file=named", "execute=true", "runs=1", "time_limit=3",
+         "record=false", "progress=false", f"hydra.run.dir={out}"],
+        tmp_path, plugin_dir, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    recs = read_jsonl(out / "results.jsonl")
+    assert [r["query_name"] for r in recs] == ["test_a", "test_b"]
+    for rec in recs:
+        jsonschema.validate(rec, TRIAL_SCHEMA)
+        assert rec["execute"] is True and rec["query_file"] == "named"
+        if rec["success"]:
+            assert isinstance(rec["executed"], bool) and rec["execution_reason"] is not None
+            assert rec["execution_duration_s"] > 0
+        else:
+            assert rec["executed"] is None
+    board = tmp_path / "board"
+    proc = towerbench(["leaderboard", f"results={tmp_path / 'results'}", f"out={board}", "plots=false"],
+                      tmp_path, plugin_dir)
+    assert proc.returncode == 0, proc.stderr
+    index = (board / "index.md").read_text()
+    assert "## Tests A and B (Region 1, named queries), measured" in index
+    row = next(line for line in index.splitlines() if line.startswith("| test_a | BBI-RRT* Connect |"))
+    expected = 100 * sum(bool(r["executed"]) for r in recs if r["query_name"] == "test_a")
+    assert f"| {expected} |" in row and "| 0.66 | 71.89 |" in row  # measured next to the paper's Table 6
+    # the named runs stay out of the region tables (their query 0 is not region 1's query 0)
+    assert not (board / "region1.md").exists()
+
+
+def test_named_queries_need_region_1(tmp_path: Path, plugin_dir: Path) -> None:
+    proc = towerbench(["run", "planner=bbirrt", "region=2", "query_file=named", f"hydra.run.dir={tmp_path}"],
+                      tmp_path, plugin_dir)
+    assert_one_line_error(proc, "region 1")

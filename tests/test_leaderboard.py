@@ -314,3 +314,19 @@ def test_paper_numbers_and_mapping() -> None:
     assert paper.paper_row("ompl_rrt_connect", 1) is None
     assert paper.display_name("ompl_bit_star") == "MIT* (stand-in)"
     assert paper.display_name("a_star") == "A*"
+
+
+def test_execution_summary_counts_planning_failures_as_failed_executions() -> None:
+    from towerbench.bench.leaderboard import execution_summary
+
+    trials = [
+        {"execute": True, "success": True, "executed": True, "execution_reason": "ok"},
+        {"execute": True, "success": True, "executed": False, "execution_reason": "singular"},
+        {"execute": True, "success": False, "executed": None, "execution_reason": None},
+        {"execute": False, "success": True, "executed": None, "execution_reason": None},  # not an execution run
+    ]
+    s = execution_summary(trials)
+    assert s["execution_trials"] == 3
+    assert s["execution_pct"] == pytest.approx(100 / 3)
+    assert s["execution_reasons"] == {"ok": 1, "singular": 1}
+    assert math.isnan(execution_summary(trials[3:])["execution_pct"])

@@ -61,7 +61,10 @@ class RunConfig:
         margin: Collision margin (m).
         collision: Collision backend for planning: ``fast`` (conservative spheres) or ``exact`` (PyBullet);
             returned paths are always re-checked with the exact checker.
-        query_file: Optional user query file (the frozen-set format) instead of the region's set.
+        query_file: Optional user query file (the frozen-set format) instead of the region's set; the
+            named queries of the paper's Tests A/B are ``named`` (the packaged ``assets/queries/named.json``).
+        execute: Time-parameterise and execute every successful path in simulation (TOPP-RA, PyBullet
+            position control; :mod:`towerbench.twin.execution`) and record the outcome.
         record: Write an MCAP recording when the recorder is installed.
         resume: Skip trials already in the output dir's ``results.jsonl``.
         progress: Show a progress bar on stderr.
@@ -80,6 +83,7 @@ class RunConfig:
     margin: float = 0.005
     collision: str = "fast"
     query_file: str | None = None
+    execute: bool = False
     record: bool = True
     resume: bool = True
     progress: bool = True
@@ -103,6 +107,7 @@ class RunSpec:
     margin: float
     query_file: str | None
     collision: str = "fast"
+    execute: bool = False
     record: bool = True
     resume: bool = True
     progress: bool = True
@@ -191,6 +196,8 @@ def validate(cfg: DictConfig | RunConfig | dict[str, Any]) -> RunSpec:
     collision = d.get("collision", "fast")
     if collision not in ("fast", "exact"):
         raise ConfigError(f"collision must be 'fast' or 'exact', got {collision!r}")
+    if d.get("query_file") == "named" and region != 1:
+        raise ConfigError(f"query_file=named holds the paper's Tests A/B, which are in region 1, not region {region}")
     factory = str(d.get("problem_factory") or DEFAULT_PROBLEM_FACTORY)
     if ":" not in factory:
         raise ConfigError(f"problem_factory must be 'module:function', got {factory!r}")
@@ -208,6 +215,7 @@ def validate(cfg: DictConfig | RunConfig | dict[str, Any]) -> RunSpec:
         margin=margin,
         query_file=d.get("query_file"),
         collision=collision,
+        execute=bool(d.get("execute", False)),
         record=bool(d.get("record", True)),
         resume=bool(d.get("resume", True)),
         progress=bool(d.get("progress", True)),

@@ -42,7 +42,7 @@ from towerbench.errors import ConfigError
 log = logging.getLogger(__name__)
 
 #: Fields that identify one trial; duplicates by this key are dropped.
-TRIAL_KEY: tuple[str, ...] = ("planner", "region", "query", "run", "space", "seed")
+TRIAL_KEY: tuple[str, ...] = ("planner", "region", "query", "run", "space", "seed", "query_file")
 RESULTS_NAME = "results.jsonl"
 SPACE_ORDER = ("task", "joint")
 
@@ -73,7 +73,7 @@ class LoadedResults:
 
 def trial_key(rec: Record) -> tuple[Any, ...]:
     """The deduplication key of a record."""
-    return tuple(rec[k] for k in TRIAL_KEY)
+    return tuple(rec.get(k) for k in TRIAL_KEY)
 
 
 def load_results(results_dir: str | Path) -> LoadedResults:
@@ -122,8 +122,8 @@ def load_results(results_dir: str | Path) -> LoadedResults:
 
 
 def _sortable_key(key: tuple[Any, ...]) -> tuple[Any, ...]:
-    planner, region, query, run, space, seed = key
-    return (paper.planner_sort_key(planner), region, _space_rank(space), query, run, seed)
+    planner, region, query, run, space, seed, query_file = key
+    return (query_file or "", paper.planner_sort_key(planner), region, _space_rank(space), query, run, seed)
 
 
 def _space_rank(space: str) -> tuple[int, str]:
@@ -132,9 +132,12 @@ def _space_rank(space: str) -> tuple[int, str]:
 
 # --------------------------------------------------------------------------- statistics
 def group_trials(records: Iterable[Record]) -> dict[int, dict[tuple[str, str], list[Record]]]:
-    """Records grouped as ``{region: {(planner, space): [records]}}``, groups in leaderboard order."""
+    """Records of the regions' frozen query sets grouped as ``{region: {(planner, space): [records]}}``,
+    groups in leaderboard order (runs on other query files, e.g. the named Tests A/B, are left out)."""
     groups: dict[int, dict[tuple[str, str], list[Record]]] = defaultdict(dict)
     for rec in records:
+        if rec.get("query_file") is not None:
+            continue
         groups[int(rec["region"])].setdefault((rec["planner"], rec["space"]), []).append(rec)
     return {
         r: dict(sorted(g.items(), key=lambda kv: (paper.planner_sort_key(kv[0][0]), _space_rank(kv[0][1]))))
@@ -181,6 +184,7 @@ def summarize(
         p_cost = stats.mann_whitney_p(costs, successful_costs(reference))
     pr = paper.paper_row(planner, region)
     return {
+        **execution_summary(trials),
         "region": int(region),
         "algorithm": paper.display_name(planner),
         "planner": planner,
@@ -209,6 +213,79 @@ def summarize(
         "paper_cost_sd": pr.cost_sd if pr else math.nan,
         "paper_success_pct": pr.success_pct if pr else math.nan,
     }
+
+
+def execution_summary(trials: Sequence[Record]) -> Record:
+    """Simulated-execution figures of trials run with ``execute=true`` (NaN when none was).
+
+    ``execution_pct`` is the share of *all* such trials whose path was planned and then executed without
+    contact, singularity or tracking failure (a planning failure is an execution failure, as in the
+    paper's Table 6); ``execution_reasons`` counts the outcomes of the executed paths.
+    """
+    runs = [t for t in trials if t.get("execute")]
+    reasons: dict[str, int] = {}
+    for t in runs:
+        if t.get("execution_reason") is not None:
+            reasons[t["execution_reason"]] = reasons.get(t["execution_reason"], 0) + 1
+    return {
+        "execution_trials": len(runs),
+        "execution_pct": 100.0 * sum(bool(t.get("executed")) for t in runs) / len(runs) if runs else math.nan,
+        "execution_reasons": dict(sorted(reasons.items())),
+    }
+
+
+def named_rows(records: Iterable[Record], n_boot: int = stats.N_BOOTSTRAP) -> list[Record]:
+    """Rows of the named-query runs (``query_file=named``: the paper's Tests A/B), one per (query, planner)."""
+    groups: dict[tuple[str, str, str], list[Record]] = {}
+    for rec in records:
+        if rec.get("query_file") == "named":
+            groups.setdefault((rec.get("query_name", str(rec["query"])), rec["planner"], rec["space"]), []).append(rec)
+    rows = []
+    for (qname, planner, space), trials in sorted(
+        groups.items(), key=lambda kv: (kv[0][0], paper.planner_sort_key(kv[0][1]), _space_rank(kv[0][2]))
+    ):
+        row = summarize(int(trials[0]["region"]), planner, space, trials, None, n_boot)
+        row["query_name"] = qname
+        t6 = paper.PAPER_TABLE6.get(paper.display_name(planner).replace(" (stand-in)", "")) if qname == "test_a" else None
+        row["paper_t6"] = t6
+        rows.append(row)
+    return rows
+
+
+def render_named_table(rows: Sequence[Record]) -> list[str]:
+    """Markdown of :func:`named_rows` next to the paper's Table 6 (Test A)."""
+    if not rows:
+        return []
+    out = [
+        "## Tests A and B (Region 1, named queries), measured, with simulated execution",
+        "",
+        "| Query | Algorithm | Trials | Time (s) | Cost (cm) | SR (%) | Execution success (%) | Outcomes "
+        "| Paper time (s) † | Paper cost † | Paper SR (%) † | Paper execution (%) † | Planner |",
+        "|---|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---|",
+    ]
+    for r in rows:
+        t6 = r["paper_t6"]
+        paper_cells = (
+            [f"{t6.time_s:.2f}", f"{t6.cost:.2f}", f"{t6.success_pct:.0f}",
+             NA if t6.execution_pct is None else f"{t6.execution_pct:.0f}"]
+            if t6 is not None else [NA] * 4
+        )
+        outcomes = ", ".join(f"{k} {v}" for k, v in r["execution_reasons"].items()) or NA
+        cells = [
+            r["query_name"], r["algorithm"], str(r["trials"]), _fmt(".3f")(r["time_mean_s"]),
+            _fmt(".2f")(r["cost_mean_cm"]), _fmt(".0f")(r["success_pct"]), _fmt(".0f")(r["execution_pct"]),
+            outcomes, *paper_cells, f"`{r['planner']}`",
+        ]
+        out.append("| " + " | ".join(cells) + " |")
+    out += [
+        "",
+        "Execution success: trials whose planned path, time-parameterised with TOPP-RA and executed with "
+        "PyBullet position control, ran without contact, near-singular configuration (manipulability "
+        "< 0.05 C_MAX) or tracking error > 0.02 rad, over all trials (a planning failure counts as an "
+        "execution failure). Outcomes: of the executed paths.",
+        "",
+    ]
+    return out
 
 
 def region_rows(
@@ -274,6 +351,7 @@ MD_COLUMNS: tuple[tuple[str, Callable[[Record], str]], ...] = (
     ("First solution (s)", _col("first_solution_mean_s", ".3f")),
     ("Min manipulability", _col("min_manipulability_mean", ".4g")),
     ("Collision checks", _col("collision_checks_mean", ".0f")),
+    ("Execution (%)", _col("execution_pct", ".0f")),
     ("Time 95 % CI (s)", _ci("time_ci_low_s", "time_ci_high_s", ".3f")),
     ("Cost 95 % CI (cm)", _ci("cost_ci_low_cm", "cost_ci_high_cm", ".2f")),
     ("p time vs BBI", _p("p_time_vs_reference")),
@@ -304,6 +382,7 @@ CSV_COLUMNS: tuple[str, ...] = (
     "first_solution_mean_s",
     "min_manipulability_mean",
     "collision_checks_mean",
+    "execution_pct",
     "time_ci_low_s",
     "time_ci_high_s",
     "cost_ci_low_cm",
@@ -450,8 +529,8 @@ def render_index(
             links = ", ".join(f"[{Path(p).stem.split('_', 1)[1]}]({p})" for p in plot_files.get(r, []))
             if links:
                 parts.append(f"- Region {r}: {links}")
+    parts += ["", *render_named_table(named_rows(records))]
     parts += [
-        "",
         "## Paper, Table 6 (Test A on the physical robot; reported, not measured here) †",
         "",
         "| Algorithm | Planning time (s) † | Path cost † | Planning success (%) † "

@@ -61,6 +61,12 @@ _METRIC_FIELDS = (
 )
 
 
+#: ``query_file`` value selecting the packaged named queries (the paper's Tests A and B, Region 1).
+NAMED_QUERIES = "named"
+#: Record fields of the simulated execution (``None`` when the trial was not executed).
+_EXECUTION_FIELDS = ("executed", "execution_reason", "execution_min_manipulability", "execution_duration_s")
+
+
 class ProblemSource(Protocol):
     """Problems of one job, by query index (owns the world; closed at the end of the job)."""
 
@@ -76,6 +82,10 @@ class ProblemSource(Protocol):
 
     def metrics(self, problem: ProblemAPI, path: np.ndarray) -> Any:
         """Path metrics with the :data:`_METRIC_FIELDS` attributes/keys (e.g. ``PathMetrics``)."""
+        ...
+
+    def execute(self, problem: ProblemAPI, path: np.ndarray) -> dict[str, Any]:
+        """Execute a successful path in simulation: the :data:`_EXECUTION_FIELDS` of the record."""
         ...
 
     def close(self) -> None: ...
@@ -100,7 +110,12 @@ class TowerProblems:
         self.space = space
         self.margin = float(margin)
         self.collision = collision
-        self._queries = load_query_file(query_file) if query_file else load_queries(self.region)
+        if query_file == NAMED_QUERIES:
+            from towerbench.twin.named import load_named_queries
+
+            self._queries = list(load_named_queries().values())
+        else:
+            self._queries = load_query_file(query_file) if query_file else load_queries(self.region)
         self._world: Any = None
 
     def query_names(self) -> list[str]:
@@ -125,6 +140,17 @@ class TowerProblems:
         from towerbench.metrics import path_metrics
 
         return path_metrics(problem, path)  # type: ignore[arg-type]
+
+    def execute(self, problem: ProblemAPI, path: np.ndarray) -> dict[str, Any]:
+        from towerbench.twin.execution import execute_path
+
+        ex = execute_path(self._get_world(), problem.path_joints(path))  # type: ignore[attr-defined]
+        return {
+            "executed": bool(ex.success),
+            "execution_reason": ex.reason,
+            "execution_min_manipulability": float(ex.min_manipulability),
+            "execution_duration_s": float(ex.duration),
+        }
 
     def close(self) -> None:
         if self._world is not None:
@@ -235,6 +261,7 @@ class TrialRunner:
             "max_iterations": s.max_iterations,
             "stop_at_first": s.stop_at_first,
             "query_file": s.query_file,
+            "execute": s.execute,
         }
 
     # ------------------------------------------------------------------ one trial
@@ -316,6 +343,12 @@ class TrialRunner:
                 rec["error"] = f"metrics failed: {err}"
             else:
                 rec.update({k: _metric_value(metrics, k) for k in _METRIC_FIELDS})
+        rec.update(dict.fromkeys(_EXECUTION_FIELDS))
+        if s.execute and result.success and result.path is not None:
+            try:
+                rec.update(source.execute(problem, np.asarray(result.path, float)))
+            except TowerbenchError as err:  # e.g. TOPP-RA found no profile: the execution failed
+                rec.update(executed=False, execution_reason=f"parameterisation: {err}")
         return rec, problem, result, metrics
 
     # ------------------------------------------------------------------ the job

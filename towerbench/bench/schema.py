@@ -46,5 +46,12 @@ TRIAL_SCHEMA: dict[str, Any] = {
         "versions": {"type": "object"},
         "host": {"type": "object"},
         "error": {"type": ["string", "null"]},
+        # simulated execution (run with execute=true; null when not executed)
+        "executed": {"type": ["boolean", "null"]},
+        "execution_reason": {"type": ["string", "null"]},
+        "execution_min_manipulability": _NUM,
+        "execution_duration_s": _NUM,
+        "query_file": {"type": ["string", "null"]},
+        "execute": {"type": "boolean"},
     },
 }

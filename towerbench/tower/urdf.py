@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -35,11 +36,35 @@ def urdf_link_names(primitives: Sequence[Primitive]) -> list[str]:
     return list(seen)
 
 
-def _geometry(p: Primitive) -> str:
+def _geometry(p: Primitive, cylinder_mesh: str | None = None) -> str:
     if isinstance(p, Box):
         x, y, z = (2.0 * h for h in p.half_extents)
         return f'<box size="{x:.6f} {y:.6f} {z:.6f}"/>'
+    if cylinder_mesh is not None:
+        return f'<mesh filename={quoteattr(cylinder_mesh)} scale="{p.radius:.6f} {p.radius:.6f} {p.length:.6f}"/>'
     return f'<cylinder radius="{p.radius:.6f}" length="{p.length:.6f}"/>'
+
+
+def unit_cylinder_obj(segments: int = 256) -> str:
+    """Wavefront OBJ of a closed cylinder of radius 1 and length 1 along z, centred at the origin.
+
+    Scaled by ``(r, r, L)`` it stands in for a URDF ``<cylinder>`` where rendering must be exact: PyBullet's
+    renderer tessellates ``<cylinder>`` coarsely (measured: 0.77 mm RMS depth error on M16–M20 bolts), a
+    256-gon is within ``r (1 − cos(π/256))`` = 0.6 µm of an 8 mm radius. Faces wind counter-clockwise seen
+    from outside.
+    """
+    lines = ["# unit cylinder, towerbench"]
+    for z in (-0.5, 0.5):
+        for k in range(segments):
+            a = 2.0 * math.pi * k / segments
+            lines.append(f"v {math.cos(a):.9f} {math.sin(a):.9f} {z}")
+    lines += ["v 0 0 -0.5", "v 0 0 0.5"]
+    bottom, top = 2 * segments + 1, 2 * segments + 2  # OBJ indices are 1-based
+    for k in range(segments):
+        b0, b1 = 1 + k, 1 + (k + 1) % segments
+        t0, t1 = b0 + segments, b1 + segments
+        lines += [f"f {b0} {b1} {t1}", f"f {b0} {t1} {t0}", f"f {bottom} {b1} {b0}", f"f {top} {t0} {t1}"]
+    return "\n".join(lines) + "\n"
 
 
 def _origin(p: Primitive) -> str:
@@ -49,11 +74,13 @@ def _origin(p: Primitive) -> str:
     return f'<origin xyz="{cx:.6f} {cy:.6f} {cz:.6f}" rpy="{r:.9f} {pi:.9f} {y:.9f}"/>'
 
 
-def tower_urdf(primitives: Sequence[Primitive], name: str = "tower") -> str:
+def tower_urdf(primitives: Sequence[Primitive], name: str = "tower", cylinder_mesh: str | None = None) -> str:
     """URDF text: a geometry-less root link ``tower_base`` and one fixed-joint child link per owner id.
 
     Each link holds a collision and a visual element per primitive (box / cylinder, world-frame origin,
-    since every joint is the identity). Link order is :func:`urdf_link_names`.
+    since every joint is the identity). Link order is :func:`urdf_link_names`. With ``cylinder_mesh`` (the
+    path of a :func:`unit_cylinder_obj` file) the cylinders' *visuals* are that mesh, scaled; collisions
+    stay ``<cylinder>``.
     """
     groups: dict[str, list[Primitive]] = {}
     for p in primitives:
@@ -70,7 +97,8 @@ def tower_urdf(primitives: Sequence[Primitive], name: str = "tower") -> str:
         lines.append(inertial)
         for p in prims:
             geo, org = _geometry(p), _origin(p)
-            lines.append(f'    <visual>{org}<geometry>{geo}</geometry><material name="{p.kind}"/></visual>')
+            vis = _geometry(p, cylinder_mesh)
+            lines.append(f'    <visual>{org}<geometry>{vis}</geometry><material name="{p.kind}"/></visual>')
             lines.append(f"    <collision>{org}<geometry>{geo}</geometry></collision>")
         lines.append("  </link>")
         lines.append(
@@ -81,9 +109,11 @@ def tower_urdf(primitives: Sequence[Primitive], name: str = "tower") -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_tower_urdf(path: str | Path, primitives: Sequence[Primitive], name: str = "tower") -> list[str]:
+def write_tower_urdf(
+    path: str | Path, primitives: Sequence[Primitive], name: str = "tower", cylinder_mesh: str | None = None
+) -> list[str]:
     """Write :func:`tower_urdf` to ``path``; returns the link names (PyBullet link index order)."""
-    Path(path).write_text(tower_urdf(primitives, name))
+    Path(path).write_text(tower_urdf(primitives, name, cylinder_mesh))
     return urdf_link_names(primitives)
 
 

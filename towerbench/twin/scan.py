@@ -33,6 +33,7 @@ with quiet_stdout():
 
 from towerbench import robot as rb
 from towerbench.tower import urdf_link_names, write_tower_urdf
+from towerbench.tower.urdf import unit_cylinder_obj
 from towerbench.tower.primitives import Primitive
 from towerbench.types import FloatArray
 
@@ -146,7 +147,10 @@ class TowerScanner:
         self.camera = camera or Camera()
         self._tmp = tempfile.TemporaryDirectory(prefix="towerbench-scan-")
         path = Path(self._tmp.name) / "as_built.urdf"
-        self.link_names = write_tower_urdf(path, list(primitives), name="as_built")
+        # render bolts as fine meshes: PyBullet's own <cylinder> tessellation is ~1 mm off the true surface
+        mesh = Path(self._tmp.name) / "unit_cylinder.obj"
+        mesh.write_text(unit_cylinder_obj())
+        self.link_names = write_tower_urdf(path, list(primitives), name="as_built", cylinder_mesh=str(mesh))
         with quiet_stdout():
             self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
             self.tower_id = self._client.loadURDF(str(path), useFixedBase=True)
