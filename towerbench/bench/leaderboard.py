@@ -246,8 +246,8 @@ def named_rows(records: Iterable[Record], n_boot: int = stats.N_BOOTSTRAP) -> li
     ):
         row = summarize(int(trials[0]["region"]), planner, space, trials, None, n_boot)
         row["query_name"] = qname
-        t6 = paper.PAPER_TABLE6.get(paper.display_name(planner).replace(" (stand-in)", "")) if qname == "test_a" else None
-        row["paper_t6"] = t6
+        paper_name = paper.display_name(planner).replace(" (stand-in)", "")
+        row["paper_t6"] = paper.PAPER_TABLE6.get(paper_name) if qname == "test_a" else None
         rows.append(row)
     return rows
 

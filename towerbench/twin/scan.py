@@ -33,8 +33,8 @@ with quiet_stdout():
 
 from towerbench import robot as rb
 from towerbench.tower import urdf_link_names, write_tower_urdf
-from towerbench.tower.urdf import unit_cylinder_obj
 from towerbench.tower.primitives import Primitive
+from towerbench.tower.urdf import unit_cylinder_obj
 from towerbench.types import FloatArray
 
 
