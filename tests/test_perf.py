@@ -17,7 +17,7 @@ def test_perf_tiny_prints_tables():
     text = out.getvalue()
     print(text)
     assert rc == 0
-    for title in ("Check cost", "Agreement", "Scaling"):
+    for title in ("Check cost", "Task-space motion checks", "Agreement", "Scaling"):
         assert title in text
     assert "full tower" in text
 

@@ -7,6 +7,8 @@ Tables (one section function each, so planner timings can be added alongside):
 
 1. :func:`section_check_cost` — median µs per configuration (fast batched, fast single, exact) and per
    edge (joint-space edges at the planning resolution, early exit) on each region.
+   :func:`section_task_edges` — the planners' own motion checks: task-space edges of one steering step,
+   fast vs exact backend, with the samples the chord bound needs against the global bound.
 2. :func:`section_agreement` — over ``n`` near-surface configurations per region (exact labels from
    bisection between free and colliding configurations): false-free count (must be 0) and false-collision
    rate; the same over a uniform sample. The exact checker costs ~150-300 µs/config here, so the default
@@ -134,6 +136,41 @@ def section_check_cost(
         print(f"{rid:>6} {fc.n_primitives:>5} {batch:>10.2f} {single:>11.2f} {exact:>8.1f} {exact / batch:>7.0f}"
               f" {e_fast:>9.1f} {e_exact:>10.0f} {cfg:>8.0f}", file=out)
     return rows
+
+
+def section_task_edges(worlds: dict[int, World], rng: np.random.Generator, n_edges: int, out: TextIO) -> None:
+    """Task-space motion checks as the planners issue them: edges of one steering step (5 % of the bounds'
+    diagonal) from valid tool-tip states, in random directions (median µs per ``is_motion_valid``)."""
+    from towerbench.problem import make_problem
+
+    print("\n## Task-space motion checks (one steering step; median µs per is_motion_valid, all edges;"
+          " samples per free edge)", file=out)
+    print(f"{'region':>6} {'step cm':>7} {'free %':>6} {'fast':>8} {'exact':>9} {'samples':>7}"
+          f" {'global bound':>12}", file=out)
+    for rid, w in worlds.items():
+        fast = make_problem(rid, 0, world=w, collision="fast")
+        exact = make_problem(rid, 0, world=w, collision="exact")
+        step = 0.05 * float(np.linalg.norm(fast.upper - fast.lower))
+        edges = []
+        while len(edges) < n_edges:
+            a = fast.sample(rng)
+            if not fast.is_valid(a):
+                continue
+            d = rng.normal(size=3)
+            edges.append((a, a + step * d / np.linalg.norm(d)))
+        t_fast = [_median_us(lambda e=e, p=fast: p.is_motion_valid(*e), 1, repeats=3) for e in edges]
+        t_exact = [_median_us(lambda e=e, p=exact: p.is_motion_valid(*e), 1, repeats=1)
+                   for e in edges[: max(1, n_edges // 4)]]
+        free = [e for e in edges if fast.is_motion_valid(*e)]
+        samples, glob = [], []
+        for a, b in free:
+            qs = fast.edge_joints(a, b)
+            samples.append(len(qs))
+            # what the global bound would need at least: its per-step splits of the same samples
+            glob.append(1 + int(np.ceil(fast.sweep(np.diff(qs, axis=0)) / fast.max_sweep).sum()))
+        print(f"{rid:>6} {100 * step:>7.1f} {100 * len(free) / len(edges):>6.0f} {np.median(t_fast):>8.1f}"
+              f" {np.median(t_exact):>9.0f} {np.median(samples) if samples else float('nan'):>7.0f}"
+              f" {f'>= {np.median(glob):.0f}' if glob else 'n/a':>12}", file=out)
 
 
 def section_agreement(
@@ -271,6 +308,7 @@ def perf_main(argv: Sequence[str], out: TextIO | None = None) -> int:
               f"max inflation {sp.max_inflation * 1000:.1f} mm; build+first call {time.perf_counter() - t:.2f} s",
               file=out)
         section_check_cost(worlds, checkers, rng, n_edges, out)
+        section_task_edges(worlds, rng, max(20, n_edges // 2), out)
         agree = section_agreement(worlds, checkers, rng, n, n_uniform, out)
         scenes = {f"region{r}": SceneData(w.primitives, w.base_pose, w.margin, w.self_margin)
                   for r, w in worlds.items()}

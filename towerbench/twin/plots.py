@@ -22,18 +22,19 @@ def manipulability_curves(
     query: Query,
     planners: Sequence[str] = DEFAULT_PLANNERS,
     region: int = 1,
-    time_limit: float = 5.0,
+    time_limit: float = 2.0,
     seed: int = 0,
     world: World | None = None,
 ) -> dict[str, tuple[FloatArray, FloatArray]]:
-    """Plan ``query`` with each planner; ``name → (s, C(q))`` along the dense joint path (failures left out)."""
+    """Plan ``query`` with each planner at its default stop rule within ``time_limit``; ``name → (s, C(q))``
+    along the dense joint path (failures left out)."""
     own = world is None
     world = world or World(region)
     try:
         out = {}
         for name in planners:
             problem = make_problem(world.region.id, query, "task", world=world)
-            res = make_planner(name).solve(problem, Budget(time_limit=time_limit, stop_at_first=True), seed)
+            res = make_planner(name).solve(problem, Budget(time_limit=time_limit), seed)
             if res.success:
                 out[name] = manipulability_profile(problem.path_joints(res.path))
         return out

@@ -178,7 +178,8 @@ hydra:
 planner:
   name: bbirrt
   params:
-    iter_max: 200
+    iter_max: null
+    refine_iterations: 15
     step_size: null
     L_step: null
     eta: 0.05
@@ -220,6 +221,7 @@ queries:
 margin: 0.005
 collision: fast
 query_file: null
+execute: false
 record: false
 resume: true
 progress: false

@@ -1,7 +1,8 @@
 planner:
   name: bbirrt
   params:
-    iter_max: 200
+    iter_max: null
+    refine_iterations: 15
     step_size: null
     L_step: null
     eta: 0.05
@@ -43,6 +44,7 @@ queries:
 margin: 0.005
 collision: fast
 query_file: null
+execute: false
 record: false
 resume: true
 progress: false

@@ -27,6 +27,7 @@ queries:
 margin: 0.005
 collision: fast
 query_file: null
+execute: false
 record: false
 resume: true
 progress: false

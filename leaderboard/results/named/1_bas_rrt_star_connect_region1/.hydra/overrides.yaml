@@ -1,0 +1,8 @@
+- planner=bas_rrt_star_connect
+- region="1"
+- query_file=named
+- execute=True
+- runs=10
+- time_limit=2.0
+- record=False
+- progress=False

@@ -1,0 +1,8 @@
+- planner=a_star
+- region="1"
+- query_file=named
+- execute=True
+- runs=10
+- time_limit=2.0
+- record=False
+- progress=False
