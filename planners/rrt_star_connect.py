@@ -41,7 +41,7 @@ Choices where the seed is silent or ambiguous (documented here, tested in tests/
 * Pruning after an improvement of more than ``prune_threshold`` (relative): nodes with
   ``g(x) + ‖x − other root‖ > c_best`` and their subtrees are removed.
 * Stop rule (the paper gives no ``iter_max``): ``iter_max`` caps all iterations (default none), and
-  ``refine_iterations`` caps the iterations after the first connection (default 15), so the search runs
+  ``refine_iterations`` caps the iterations after the first connection (default 10), so the search runs
   until it connects (or the run's Budget ends) and then refines for a fixed number of iterations —
   deterministic for a seed, and the same for the three switch settings.
 * Auto parameters (``null`` in the configs): ``step_size`` = 5 % of the bounds' diagonal,
@@ -206,7 +206,7 @@ class RRTStarConnectCore(Planner):
         # the paper gives no iter_max; the search runs until the first connection (or the Budget), then
         # refine_iterations more iterations (the informed phase): docs/planners.md gives the measurements
         "iter_max": None,
-        "refine_iterations": 15,
+        "refine_iterations": 10,
         "step_size": None,
         "L_step": None,
         "eta": 0.05,

@@ -138,8 +138,8 @@ def test_config_matches_defaults_and_bad_lam_raises() -> None:
 # ---------------------------------------------------------------------------------------------- tower
 @pytest.mark.parametrize("region", [1, 2, 3])
 def test_solves_a_held_out_query(region: int, model: SamplerModel) -> None:
-    # the first held-out query (in split order) that learned solves within its default 200 iterations;
-    # some held-out queries are too hard for that cap whatever the sampler, so up to three are tried
+    # the first held-out query (in split order) that learned solves at its default stop rule within
+    # the budget; up to three are tried
     solved = []
     with World(region) as world:
         for q in query_split(load_queries(region), "test")[:3]:

@@ -9,7 +9,7 @@ params:
   max_redraws: 10  # model samples outside the bounds are redrawn this often, then a uniform sample is used
   # --- everything below is rrt_star_connect's, unchanged, so the comparison isolates the sampler ---
   iter_max: null  # cap on all iterations (as rrt_star_connect); null = none
-  refine_iterations: 15  # iterations after the first connection (as rrt_star_connect); null = only iter_max/Budget
+  refine_iterations: 10  # iterations after the first connection (as rrt_star_connect); null = only iter_max/Budget
   step_size: null  # steering step (m); null = 5 % of the bounds' diagonal
   L_step: null  # unused (bas is off)
   eta: 0.05  # unused (bas is off)

@@ -3,7 +3,7 @@
 name: rrt_star_connect
 params:
   iter_max: null  # iter_max (Alg. 1): cap on all iterations (the paper gives no value); null = none (refine_iterations and the run's Budget stop the search)
-  refine_iterations: 15  # iterations after the first connection (the informed phase's length; not in the paper); null = only iter_max/Budget
+  refine_iterations: 10  # iterations after the first connection (the informed phase's length; not in the paper); null = only iter_max/Budget
   step_size: null  # steering step of tree expansion (planning-space units: m or rad); null = 5 % of the bounds' diagonal
   L_step: null  # L_step (§3.2): initial BAS step length; null = step_size
   eta: 0.05  # η (§3.2): attenuation coefficient, step = L_step·e^(−η t), t = non-improving BAS updates

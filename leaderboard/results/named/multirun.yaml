@@ -180,7 +180,7 @@ planner:
   name: bbirrt
   params:
     iter_max: null
-    refine_iterations: 15
+    refine_iterations: 10
     step_size: null
     L_step: null
     eta: 0.05

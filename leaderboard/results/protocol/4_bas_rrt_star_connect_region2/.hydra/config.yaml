@@ -2,7 +2,7 @@ planner:
   name: bas_rrt_star_connect
   params:
     iter_max: null
-    refine_iterations: 15
+    refine_iterations: 10
     step_size: null
     L_step: null
     eta: 0.05
