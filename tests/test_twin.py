@@ -54,6 +54,8 @@ def test_scan_points_lie_on_the_as_built_surfaces(world1):
     world_pts = scan.clean @ ab.offset[:3, :3].T + ab.offset[:3, 3]
     d = rg.surface_distance(ab.primitives, world_pts[::10])
     assert np.median(d) < 1e-5  # depth buffer → metric depth → back-projection is exact
+    # bolts too: they are rendered as 256-gon meshes (PyBullet's <cylinder> put them ~1 mm off)
+    assert np.percentile(d, 99.9) < 1e-5
     noise = np.linalg.norm(scan.points - scan.clean, axis=1)[~scan.outlier]
     assert 0.0006 < np.median(noise) < 0.0009  # |N(0, 1 mm)| median = 0.67 mm
     assert 0.02 < scan.outlier.mean() < 0.04
