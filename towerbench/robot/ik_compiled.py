@@ -194,6 +194,7 @@ def _task_edge_refine(
     input; status 0 ok, 1 IK failure, 2 IK discontinuity, 3 no convergence (then empty)."""
     d = b - a
     m = t.shape[0]
+    n_input = m  # the input (coarse) samples: the sample cap is relative to them
     r03 = np.empty((3, 3))
     r36 = np.empty((3, 3))
     oo = np.empty((7, 3))
@@ -222,7 +223,7 @@ def _task_edge_refine(
             total += ks[i]
         if done:
             return qs, new, 0
-        if total > max(MAX_SAMPLES_MIN, MAX_SAMPLES_FACTOR * t.shape[0]):
+        if total > max(MAX_SAMPLES_MIN, MAX_SAMPLES_FACTOR * n_input):
             # the arm would sweep metres for centimetres of tool travel: an IK jump (branch flip) or a
             # near-singular stretch no real arm tracks; refining further costs milliseconds per edge
             return empty, none, 3
