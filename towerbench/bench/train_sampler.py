@@ -270,7 +270,9 @@ def write_table(rows: list[dict[str, Any]], o: dict[str, Any], argv: Sequence[st
         "",
         f"`learned` (λ = {o['lam']}) and `rrt_star_connect` are the same RRT\\* Connect code; only the sampler",
         "differs. Task space, stop at the first solution, time budget "
-        f"{o['time_limit']} s and the planners' default iteration cap iter_max = {o['iter_max']},",
+        f"{o['time_limit']} s, "
+        + ("no iteration cap," if o["iter_max"] is None
+           else f"the planners' iteration cap iter_max = {o['iter_max']},"),
         f"{o['seeds']} seeds per query (paired: both planners get the same seeds).",
         "Held-out queries: every fourth query of each region (ids 3, 7, 11, …), never seen in training.",
         "Median first-solution time counts a failure as slower than any success; cost is the median",
