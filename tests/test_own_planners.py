@@ -26,6 +26,14 @@ def _planner(name: str, **params: object):
     return make_planner(name, **params)
 
 
+def _two_fresh_processes(code: str) -> list[str]:
+    """Standard output of ``python -c code`` in two fresh interpreters."""
+    return [
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+        for _ in range(2)
+    ]
+
+
 def _assert_valid_solution(res: PlanResult, prob: ToyProblem) -> None:
     assert res.success and res.status is Status.EXACT
     path = np.asarray(res.path)
@@ -148,10 +156,7 @@ def test_bit_identical_in_fresh_processes(name: str, dim: int) -> None:
         " np.random.default_rng(1234))\n"
         "print(r.status.value, r.path.tobytes().hex())\n"
     )
-    outs = [
-        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-        for _ in range(2)
-    ]
+    outs = _two_fresh_processes(code)
     assert outs[0].startswith("exact ")
     assert outs[0] == outs[1]
     # …and with max_iterations (the other deterministic mode), in-process
@@ -219,9 +224,6 @@ def test_default_stop_rule_is_deterministic_in_fresh_processes() -> None:
         "r = make_planner('bbirrt').solve(make_problem(2, 0), Budget(time_limit=60.0), 7)\n"
         "print(r.status.value, r.iterations, r.extra['connections'] > 0, r.path.tobytes().hex())\n"
     )
-    outs = [
-        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-        for _ in range(2)
-    ]
+    outs = _two_fresh_processes(code)
     assert outs[0].startswith("exact ")
     assert outs[0] == outs[1]

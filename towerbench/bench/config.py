@@ -25,6 +25,8 @@ SCHEMA_NAME = "run_schema"
 SPACES = ("task", "joint")
 #: How the default problem source is named (``module:function``); tests swap it.
 DEFAULT_PROBLEM_FACTORY = "towerbench.bench.runner:tower_problems"
+#: ``query_file`` value selecting the packaged named queries (the paper's Tests A and B, Region 1).
+NAMED_QUERIES = "named"
 
 
 @dataclass
@@ -196,7 +198,7 @@ def validate(cfg: DictConfig | RunConfig | dict[str, Any]) -> RunSpec:
     collision = d.get("collision", "fast")
     if collision not in ("fast", "exact"):
         raise ConfigError(f"collision must be 'fast' or 'exact', got {collision!r}")
-    if d.get("query_file") == "named" and region != 1:
+    if d.get("query_file") == NAMED_QUERIES and region != 1:
         raise ConfigError(f"query_file=named holds the paper's Tests A/B, which are in region 1, not region {region}")
     factory = str(d.get("problem_factory") or DEFAULT_PROBLEM_FACTORY)
     if ":" not in factory:

@@ -36,6 +36,7 @@ import jsonschema
 import numpy as np
 
 from towerbench.bench import paper, stats
+from towerbench.bench.config import NAMED_QUERIES
 from towerbench.bench.schema import TRIAL_SCHEMA
 from towerbench.errors import ConfigError
 
@@ -238,7 +239,7 @@ def named_rows(records: Iterable[Record], n_boot: int = stats.N_BOOTSTRAP) -> li
     """Rows of the named-query runs (``query_file=named``: the paper's Tests A/B), one per (query, planner)."""
     groups: dict[tuple[str, str, str], list[Record]] = {}
     for rec in records:
-        if rec.get("query_file") == "named":
+        if rec.get("query_file") == NAMED_QUERIES:
             groups.setdefault((rec.get("query_name", str(rec["query"])), rec["planner"], rec["space"]), []).append(rec)
     rows = []
     for (qname, planner, space), trials in sorted(
@@ -250,6 +251,12 @@ def named_rows(records: Iterable[Record], n_boot: int = stats.N_BOOTSTRAP) -> li
         row["paper_t6"] = paper.PAPER_TABLE6.get(paper_name) if qname == "test_a" else None
         rows.append(row)
     return rows
+
+
+def _table6_cells(row: paper.PaperTestARow) -> list[str]:
+    """The paper's Table 6 numbers of one algorithm: time, cost, planning and execution success."""
+    ex = NA if row.execution_pct is None else f"{row.execution_pct:.0f}"
+    return [f"{row.time_s:.2f}", f"{row.cost:.2f}", f"{row.success_pct:.0f}", ex]
 
 
 def render_named_table(rows: Sequence[Record]) -> list[str]:
@@ -264,12 +271,7 @@ def render_named_table(rows: Sequence[Record]) -> list[str]:
         "|---|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---|",
     ]
     for r in rows:
-        t6 = r["paper_t6"]
-        paper_cells = (
-            [f"{t6.time_s:.2f}", f"{t6.cost:.2f}", f"{t6.success_pct:.0f}",
-             NA if t6.execution_pct is None else f"{t6.execution_pct:.0f}"]
-            if t6 is not None else [NA] * 4
-        )
+        paper_cells = [NA] * 4 if r["paper_t6"] is None else _table6_cells(r["paper_t6"])
         outcomes = ", ".join(f"{k} {v}" for k, v in r["execution_reasons"].items()) or NA
         cells = [
             r["query_name"], r["algorithm"], str(r["trials"]), _fmt(".3f")(r["time_mean_s"]),
@@ -538,8 +540,7 @@ def render_index(
         "|---|---:|---:|---:|---:|",
     ]
     for name, row in paper.PAPER_TABLE6.items():
-        ex = NA if row.execution_pct is None else f"{row.execution_pct:.0f}"
-        parts.append(f"| {name} | {row.time_s:.2f} | {row.cost:.2f} | {row.success_pct:.0f} | {ex} |")
+        parts.append("| " + " | ".join([name, *_table6_cells(row)]) + " |")
     parts += ["", paper.PAPER_FOOTNOTE.replace("Tables 2–4", "Tables 2–4 and 6"), ""]
     return "\n".join(parts)
 

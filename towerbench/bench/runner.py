@@ -28,7 +28,7 @@ import numpy as np
 
 from towerbench import __version__
 from towerbench.bench import ompl_log
-from towerbench.bench.config import RunSpec
+from towerbench.bench.config import NAMED_QUERIES, RunSpec
 from towerbench.bench.progress import TrialProgress
 from towerbench.bench.results import (
     RESULTS_NAME,
@@ -61,8 +61,6 @@ _METRIC_FIELDS = (
 )
 
 
-#: ``query_file`` value selecting the packaged named queries (the paper's Tests A and B, Region 1).
-NAMED_QUERIES = "named"
 #: Record fields of the simulated execution (``None`` when the trial was not executed).
 _EXECUTION_FIELDS = ("executed", "execution_reason", "execution_min_manipulability", "execution_duration_s")
 
