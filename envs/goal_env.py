@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from towerbench.envs.tower_arm import N_LINKS, TowerArmEnv
+from towerbench.envs.tower_arm import TowerArmEnv
 
 
 def _flags(info: Any, key: str, shape: tuple[int, ...]) -> np.ndarray | float:
@@ -56,6 +56,9 @@ class TowerArmGoalEnv(TowerArmEnv):
     Those of ``TowerArm-v0``; here ``reward_type`` defaults to ``"sparse"`` and ``terminate_on_success`` and
     ``terminate_on_collision`` to ``False``.
 
+    ## Info
+    As ``TowerArm-v0`` (``info["collision"]`` is what :meth:`compute_reward` reads besides the goals).
+
     ## Version History
     * v0: initial version.
     """
@@ -87,29 +90,10 @@ class TowerArmGoalEnv(TowerArmEnv):
         )
 
     def _make_observation_space(self) -> spaces.Space[Any]:
-        cap = self.clearance_cap
-        low = np.concatenate([self._lower, self._pos_low, np.full(N_LINKS, -cap), [0.0]])
-        high = np.concatenate([self._upper, self._pos_high, np.full(N_LINKS, cap), [1.0]])
-        goal = spaces.Box(
-            self._pos_low.astype(np.float32), self._pos_high.astype(np.float32), dtype=np.float32
-        )
-        return spaces.Dict(
-            {
-                "observation": spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32),
-                "achieved_goal": goal,
-                "desired_goal": goal,
-            }
-        )
+        return self._bounds.goal_space()
 
     def _observation(self) -> dict[str, np.ndarray]:
-        s = self._state
-        tip = np.clip(s["tip"], self._pos_low, self._pos_high)
-        obs = np.concatenate([s["q"], tip, s["clearances"], [s["manipulability"]]])
-        return {
-            "observation": obs.astype(np.float32),
-            "achieved_goal": tip.astype(np.float32),
-            "desired_goal": np.clip(self._goal, self._pos_low, self._pos_high).astype(np.float32),
-        }
+        return self._bounds.goal_observation(self._state, self._goal)
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         obs, _, terminated, truncated, info = super().step(action)

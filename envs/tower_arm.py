@@ -3,15 +3,18 @@
 The environment is the benchmark's world seen by a learning agent: the same :class:`towerbench.world.World`
 (tower region, robot, collision checker) and the same frozen queries as the planners. One world is built per
 environment instance in ``__init__`` and closed in :meth:`TowerArmEnv.close`; ``reset`` only moves the arm.
+
+The pieces live next to this module: reward terms in :mod:`towerbench.envs.rewards`, observation building in
+:mod:`towerbench.envs.observation`, swept-motion bounds in :mod:`towerbench.envs.motion` and frames in
+:mod:`towerbench.envs.rendering`; the train/test split of the query sets is
+:func:`towerbench.queries.split_queries`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import logging
 import math
 import os
-import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, SupportsFloat
@@ -19,63 +22,48 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from gymnasium.error import ResetNeeded
+from gymnasium.error import ClosedEnvironmentError, ResetNeeded
 
 from towerbench import robot as rb
-from towerbench.errors import ConfigError, InvalidStateError, QueryError
-from towerbench.problem import DEFAULT_MAX_SWEEP, PlanningProblem, arm_reach
-from towerbench.queries import Query, load_queries, load_query_file
+from towerbench.envs.motion import (
+    N_JOINTS,
+    N_LINKS,
+    SELF_DISTANCE_CAP,
+    link_sweep_radii,
+    pair_sweep_radii,
+    unchecked_span,
+)
+from towerbench.envs.observation import ObservationBounds, measure, step_info
+from towerbench.envs.rendering import FrameRenderer, check_frame_size
+from towerbench.envs.rewards import REWARD_TYPES, RewardWeights, step_reward
+from towerbench.errors import ConfigError, InvalidStateError, QueryError, TowerbenchError
+from towerbench.problem import DEFAULT_MAX_SWEEP, PlanningProblem
+from towerbench.queries import SPLITS, Query, load_queries, load_query_file, split_queries
 from towerbench.types import FloatArray
 from towerbench.world import World
 
-log = logging.getLogger(__name__)
+__all__ = [
+    "CONTROL_MODES",
+    "N_JOINTS",
+    "N_LINKS",
+    "RESET_OPTIONS",
+    "REWARD_TYPES",
+    "SELF_DISTANCE_CAP",
+    "ClosedEnvError",
+    "RewardWeights",
+    "TowerArmEnv",
+    "link_sweep_radii",
+    "pair_sweep_radii",
+    "resolve_queries",
+]
 
 CONTROL_MODES = ("joint_velocity", "joint_delta")
-REWARD_TYPES = ("dense", "sparse")
-N_JOINTS = 6
-N_LINKS = len(rb.ARM_LINKS)
-#: Every ``HELD_OUT_EVERY``-th query (ids 3, 7, 11, …) is held out for evaluation (``queries="test"``).
-HELD_OUT_EVERY = 4
-#: Cap (m) of the self-collision distance used to certify motions free.
-SELF_DISTANCE_CAP = 0.1
+#: The keys ``reset(options=...)`` accepts.
+RESET_OPTIONS = ("query",)
 
 
-@dataclasses.dataclass(frozen=True)
-class RewardWeights:
-    """Weights of the reward terms (see the ``Rewards`` section of :class:`TowerArmEnv`).
-
-    Attributes:
-        progress: Reward per metre the tool tip gets closer to the goal (dense).
-        success: Bonus when the goal is reached (dense; the sparse reward is 1).
-        collision: Penalty when the commanded motion hits the tower or the robot itself (sparse: 1).
-        singularity: Largest per-step penalty near a singularity (dense).
-        singularity_threshold: Normalized manipulability below which the singularity penalty grows linearly.
-        action: Weight of the mean squared action (dense).
-    """
-
-    progress: float = 10.0
-    success: float = 5.0
-    collision: float = 5.0
-    singularity: float = 0.1
-    singularity_threshold: float = 0.1
-    action: float = 0.01
-
-
-def split_queries(queries: Sequence[Query], split: str) -> list[Query]:
-    """The ``"train"``, ``"test"`` (held-out) or ``"all"`` part of a query set.
-
-    Queries at positions 3, 7, 11, … (every fourth) are held out; a set of fewer than four keeps its last
-    query held out, and a one-query set uses that query for both parts.
-    """
-    qs = list(queries)
-    if split == "all":
-        return qs
-    held = set(range(HELD_OUT_EVERY - 1, len(qs), HELD_OUT_EVERY)) or {len(qs) - 1}
-    if split == "test":
-        return [q for i, q in enumerate(qs) if i in held]
-    if split == "train":
-        return [q for i, q in enumerate(qs) if i not in held] or qs
-    raise ConfigError(f"unknown query split {split!r}; choose 'all', 'train' or 'test'")
+class ClosedEnvError(TowerbenchError, ClosedEnvironmentError):
+    """An environment used after :meth:`TowerArmEnv.close` (its PyBullet world is gone)."""
 
 
 def resolve_queries(
@@ -85,13 +73,13 @@ def resolve_queries(
 
     Args:
         region: Region id (the frozen set's).
-        queries: ``None``/``"all"``, ``"train"``, ``"test"``, a path to a query file, a sequence of indices
-            into the frozen set, or a sequence of :class:`Query`.
+        queries: ``None``/``"all"``, ``"train"``, ``"test"`` (:func:`towerbench.queries.split_queries`), a
+            path to a query file, a sequence of indices into the frozen set, or a sequence of :class:`Query`.
 
     Raises:
         QueryError: An index out of range or an empty pool.
     """
-    if queries is None or (isinstance(queries, str) and queries in ("all", "train", "test")):
+    if queries is None or (isinstance(queries, str) and queries in SPLITS):
         pool = split_queries(load_queries(region), "all" if queries is None else str(queries))
     elif isinstance(queries, (str, os.PathLike)):
         pool = load_query_file(Path(queries))
@@ -117,66 +105,13 @@ def resolve_queries(
     return pool
 
 
-def _link_extent(name: str) -> float:
-    """Largest distance (m) of a point of link ``name``'s collision geometry from its frame origin."""
-    ext = 0.0
-    for prim in rb.LINK_GEOMETRY[name].primitives:
-        if isinstance(prim, rb.Box):
-            ext = max(ext, float(np.linalg.norm(prim.center) + np.linalg.norm(prim.half_extents)))
-        else:
-            ends = max(float(np.linalg.norm(prim.p0)), float(np.linalg.norm(prim.p1)))
-            ext = max(ext, ends + float(prim.radius))
-    return ext
-
-
-def link_sweep_radii(slack: float = 0.01) -> FloatArray:
-    """``R[k, j]``: bound on how far any point of arm link ``k`` (``ARM_LINKS``) is from joint axis ``j``.
-
-    Link frames are the MDH frames (``tool`` at the TCP); joint ``j`` turns about the z axis of frame
-    ``j + 1``, through its origin, so the bound is the chain length from that origin to the link's frame plus
-    the link geometry's extent. Joints after a link do not move it (``R = 0``). Over a joint step ``Δq``, no
-    point of link ``k`` moves more than ``(R @ |Δq|)[k]``.
-    """
-    seg = np.hypot(rb.MDH_A, rb.MDH_D)  # seg[m]: frame m -> frame m + 1
-    radii = np.zeros((N_LINKS, N_JOINTS))
-    for k, name in enumerate(rb.ARM_LINKS):
-        frame = min(k + 1, N_JOINTS)  # link1..link6 -> frames 1..6; tool -> frame 6 plus the tool
-        extra = rb.TOOL_LENGTH if name == "tool" else 0.0
-        for j in range(frame):
-            radii[k, j] = seg[j + 1 : frame].sum() + extra + _link_extent(name) + slack
-    return radii
-
-
-def pair_sweep_radii(link_radii: FloatArray, world: World) -> FloatArray:
-    """``P[p, j]``: how far joint ``j`` moves self-collision pair ``p``'s links relative to each other.
-
-    Joints before the lower link's frame move both links rigidly (no relative motion); the others move only
-    the higher link, by at most ``link_radii`` per radian. Platform links are fixed (frame 0).
-    """
-    frame_of = {link: min(k + 1, N_JOINTS) for k, link in enumerate(world.arm_links)}
-    arm_pos = {link: k for k, link in enumerate(world.arm_links)}
-    out = np.zeros((len(world.self_pairs), N_JOINTS))
-    for p, (a, b) in enumerate(world.self_pairs):
-        fa, fb = frame_of.get(a, 0), frame_of.get(b, 0)
-        lo, hi = (a, b) if fa <= fb else (b, a)
-        if hi not in arm_pos:  # two fixed links
-            continue
-        start = frame_of.get(lo, 0)
-        out[p, start:] = link_radii[arm_pos[hi], start:]
-    return out
-
-
-def _has_display() -> bool:
-    """Whether a window can be opened (an interactive matplotlib backend and, on Linux, a display)."""
-    if sys.platform.startswith("linux") and not (
-        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-    ):
-        return False
-    import matplotlib
-    from matplotlib import rcsetup
-
-    backend = str(matplotlib.rcParams["backend"]).lower()
-    return backend not in {b.lower() for b in rcsetup.non_interactive_bk}
+def _positive_finite(name: str, value: Any) -> float:
+    """``value`` as a float, or a :class:`ConfigError` naming ``name`` unless it is a positive finite number."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
+    if not (math.isfinite(value) and value > 0):
+        raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
+    return float(value)
 
 
 class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -230,8 +165,11 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Starting State
     The start joints of a query drawn uniformly from the pool with the environment's seeded generator, or the
-    query ``options={"query": k}`` (``k`` indexes :attr:`queries`). The pool is the region's frozen set,
-    or the ``queries`` argument (``"train"``/``"test"`` split off every fourth query for held-out evaluation).
+    query ``reset(options={"query": k})`` (``k`` indexes :attr:`queries`; ``None`` draws one). The pool is
+    the region's frozen set, or the ``queries`` argument (``"train"``/``"test"`` split off every fourth query
+    for held-out evaluation). ``"query"`` is the only option (:data:`RESET_OPTIONS`); any other key raises
+    :class:`towerbench.errors.ConfigError`. The region, margin and pool are fixed when the world is built:
+    to change them, make a new environment.
 
     ## Episode End
     * Termination: the tool tip is within ``goal_tolerance`` of the goal (``terminate_on_success``), or the
@@ -239,9 +177,8 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
     * Truncation: ``max_episode_steps`` steps (200 by default, 10 s at ``dt = 0.05``) through Gymnasium's
       ``TimeLimit`` wrapper: pass ``gym.make("TowerArm-v0", max_episode_steps=N)``.
 
-    ``info`` (a fresh dict every step): ``is_success``, ``collision``, ``distance`` (m), ``clearance``
-    (smallest link clearance, m), ``link_clearances`` (array, m), ``manipulability`` (normalized),
-    ``query`` (pool index), ``query_id`` (the query's id), ``n_checks`` (configurations checked).
+    After :meth:`close`, ``reset``, ``step``, ``render`` and :meth:`planning_problem` raise
+    :class:`ClosedEnvError` (a :class:`gymnasium.error.ClosedEnvironmentError`); ``close`` may be called again.
 
     ## Arguments
     ``gym.make("TowerArm-v0", region=2, control_mode="joint_velocity", reward_type="dense", margin=0.005,
@@ -250,17 +187,24 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
     * ``region``: region id or name (1, 2, 3);
     * ``control_mode``: ``"joint_velocity"`` or ``"joint_delta"`` (scaled by ``dt`` or ``max_delta``);
     * ``reward_type``: ``"dense"`` or ``"sparse"``; ``reward_weights``: a mapping overriding
-      :class:`RewardWeights` fields;
+      :class:`RewardWeights` fields (finite, ≥ 0);
     * ``margin``: collision margin to the tower (m), as in the benchmark;
     * ``queries``: ``None`` (all), ``"train"``, ``"test"``, indices, :class:`Query` objects or a query file;
-    * ``goal_tolerance`` (m), ``clearance_cap`` (m), ``terminate_on_success``, ``terminate_on_collision``;
+    * ``dt`` (s), ``max_delta`` (rad), ``goal_tolerance`` (m), ``clearance_cap`` (m): positive and finite;
+      ``terminate_on_success``, ``terminate_on_collision``;
     * ``render_mode``: ``"rgb_array"`` returns an ``(height, width, 3)`` uint8 TinyRenderer image (no display
       needed; the goal is a red sphere); ``"human"`` shows the frames in a matplotlib window at every step.
       Without a display ``"human"`` logs a warning once and only keeps the latest frame in
-      :attr:`last_frame`.
+      :attr:`last_frame`; ``width`` and ``height`` (pixels, positive integers; default 320 × 240).
 
-    :meth:`planning_problem` returns the episode's :class:`towerbench.problem.PlanningProblem` over the same
-    world, so a planner can solve what the agent faces.
+    Invalid arguments raise :class:`towerbench.errors.ConfigError` naming the argument, before the world is
+    built. :meth:`planning_problem` returns the episode's :class:`towerbench.problem.PlanningProblem` over
+    the same world, so a planner can solve what the agent faces.
+
+    ## Info
+    A fresh dict every ``reset`` and ``step``: ``is_success``, ``collision``, ``distance`` (m), ``clearance``
+    (smallest link clearance, m), ``link_clearances`` (array, m), ``manipulability`` (normalized),
+    ``query`` (pool index), ``query_id`` (the query's id), ``n_checks`` (configurations checked).
 
     ## Version History
     * v0: initial version.
@@ -286,6 +230,7 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         width: int = 320,
         height: int = 240,
     ) -> None:
+        self._closed = False
         if control_mode not in CONTROL_MODES:
             raise ConfigError(f"unknown control_mode {control_mode!r}; choose one of {CONTROL_MODES}")
         if reward_type not in REWARD_TYPES:
@@ -294,33 +239,23 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ConfigError(
                 f"unknown render_mode {render_mode!r}; choose one of {self.metadata['render_modes']}"
             )
-        for name, value in (
-            ("dt", dt),
-            ("max_delta", max_delta),
-            ("goal_tolerance", goal_tolerance),
-            ("clearance_cap", clearance_cap),
-        ):
-            if not (np.isfinite(value) and value > 0):
-                raise ConfigError(f"{name} must be a positive finite number, got {value}")
-        try:
-            self.weights = RewardWeights(**dict(reward_weights or {}))
-        except TypeError as err:
-            raise ConfigError(f"bad reward_weights {reward_weights!r}: {err}") from err
+        self.dt = _positive_finite("dt", dt)
+        self.max_delta = _positive_finite("max_delta", max_delta)
+        self.goal_tolerance = _positive_finite("goal_tolerance", goal_tolerance)
+        self.clearance_cap = _positive_finite("clearance_cap", clearance_cap)
+        self.weights = RewardWeights.from_mapping(reward_weights)
         self.control_mode = control_mode
         self.reward_type = reward_type
         self.render_mode = render_mode
-        self.dt = float(dt)
-        self.max_delta = float(max_delta)
-        self.goal_tolerance = float(goal_tolerance)
-        self.clearance_cap = float(clearance_cap)
         self.terminate_on_success = bool(terminate_on_success)
         self.terminate_on_collision = bool(terminate_on_collision)
-        self.width, self.height = int(width), int(height)
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
         if control_mode == "joint_velocity":
             self._step_scale = np.asarray(rb.VELOCITY_LIMITS, float) * self.dt
         else:
             self._step_scale = np.full(N_JOINTS, self.max_delta)
+        # checked before the world exists: a bad size fails fast and opens no PyBullet client
+        self.width, self.height = check_frame_size(width, height)
 
         self.world = World(region, margin=margin)
         try:
@@ -328,13 +263,8 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         except Exception:
             self.world.close()
             raise
-        self._lower = np.asarray(rb.JOINT_LOWER, float)
-        self._upper = np.asarray(rb.JOINT_UPPER, float)
-        base = self.world.base_pose
-        self._shoulder = base[:3, :3] @ np.array([0.0, 0.0, rb.MDH_D[0]]) + base[:3, 3]
-        reach = arm_reach() + 0.01
-        self._pos_low, self._pos_high = self._shoulder - reach, self._shoulder + reach
-        self._rel_high = np.full(3, 2 * reach)
+        self._bounds = ObservationBounds.for_world(self.world, self.clearance_cap)
+        self._renderer = FrameRenderer(self.world, self.width, self.height)
         self._link_radii = link_sweep_radii()
         self._pair_radii = pair_sweep_radii(self._link_radii, self.world)
 
@@ -347,81 +277,47 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self._problem: PlanningProblem | None = None
         self._goal = np.zeros(3)
         self._state: dict[str, Any] = {}
-        self._goal_marker: int | None = None
-        self._viewer: Any = None
         self.last_frame: np.ndarray | None = None
 
-    # ------------------------------------------------------------------ spaces
+    # ------------------------------------------------------------------ spaces and observations
     def _make_observation_space(self) -> spaces.Space[Any]:
-        cap = self.clearance_cap
-        low = np.concatenate(
-            [self._lower, self._pos_low, self._pos_low, -self._rel_high, np.full(N_LINKS, -cap), [0.0]]
-        )
-        high = np.concatenate(
-            [self._upper, self._pos_high, self._pos_high, self._rel_high, np.full(N_LINKS, cap), [1.0]]
-        )
-        return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+        return self._bounds.box_space()
 
-    # ------------------------------------------------------------------ state → observation
     def _measure(self, q: FloatArray) -> dict[str, Any]:
-        """Everything observed at ``q`` (fresh arrays)."""
-        tip = self.world.ee_position(q)
-        clear = self.world.link_clearances(q, max_distance=self.clearance_cap)
-        manip = float(np.clip(rb.manipulability(q) / rb.C_MAX, 0.0, 1.0))
-        return {
-            "q": np.array(q, float),
-            "tip": np.asarray(tip, float).copy(),
-            "clearances": np.clip(clear, -self.clearance_cap, self.clearance_cap),
-            "manipulability": manip,
-            "distance": float(np.linalg.norm(tip - self._goal)),
-            "self_distances": self._self_distances(q),
-        }
+        """Everything observed at ``q`` (fresh arrays; see :func:`towerbench.envs.observation.measure`)."""
+        return measure(self.world, q, self._goal, self.clearance_cap)
 
     def _observation(self) -> Any:
-        s = self._state
-        tip = np.clip(s["tip"], self._pos_low, self._pos_high)
-        goal = np.clip(self._goal, self._pos_low, self._pos_high)
-        rel = np.clip(self._goal - s["tip"], -self._rel_high, self._rel_high)
-        obs = np.concatenate([s["q"], tip, goal, rel, s["clearances"], [s["manipulability"]]])
-        return obs.astype(np.float32)
+        return self._bounds.box_observation(self._state, self._goal)
 
     def _info(self, collision: bool, n_checks: int) -> dict[str, Any]:
-        s = self._state
-        return {
-            "is_success": bool(s["distance"] <= self.goal_tolerance),
-            "collision": bool(collision),
-            "distance": float(s["distance"]),
-            "clearance": float(s["clearances"].min()),
-            "link_clearances": s["clearances"].copy(),
-            "manipulability": float(s["manipulability"]),
-            "query": int(self._query_index),
-            "query_id": int(self._query.id) if self._query is not None else -1,
-            "n_checks": int(n_checks),
-        }
+        query_id = int(self._query.id) if self._query is not None else -1
+        return step_info(self._state, self.goal_tolerance, collision, n_checks, self._query_index, query_id)
+
+    def _require_open(self, method: str) -> None:
+        if self._closed:
+            raise ClosedEnvError(f"{method}() called on a closed {type(self).__name__}; make a new environment")
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        """Start an episode at a query's start joints (random under the seed, or ``options["query"]``)."""
+        """Start an episode at a query's start joints (random under the seed, or ``options["query"]``).
+
+        Raises:
+            ClosedEnvError: After :meth:`close`.
+            ConfigError: ``options`` not a mapping, or a key other than :data:`RESET_OPTIONS`.
+            QueryError: ``options["query"]`` not an index into :attr:`queries`.
+            InvalidStateError: The query's start is in collision.
+        """
+        self._require_open("reset")
+        k = self._query_option(options)
         super().reset(seed=seed)
-        options = options or {}
-        if "query" in options and options["query"] is not None:
-            k = options["query"]
-            if (
-                isinstance(k, bool)
-                or not isinstance(k, (int, np.integer))
-                or not 0 <= int(k) < len(self.queries)
-            ):
-                raise QueryError(
-                    f"options['query']={k!r} is not an index into this env's {len(self.queries)} queries"
-                )
-            k = int(k)
-        else:
+        if k is None:
             k = int(self.np_random.integers(len(self.queries)))
         query = self.queries[k]
         problem = PlanningProblem(self.world, query, "joint")
-        q0 = np.clip(problem.start, self._lower, self._upper)
+        q0 = np.clip(problem.start, self._bounds.lower, self._bounds.upper)
         if self.world.in_collision(q0):
             raise InvalidStateError(
                 "start", "collision", f"query {query.name or query.id} starts in collision"
@@ -434,8 +330,39 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
             self._render_human()
         return self._observation(), self._info(False, 1)
 
+    def _query_option(self, options: Mapping[str, Any] | None) -> int | None:
+        """The pool index asked for by ``reset(options=...)`` (``None``: draw one), validated."""
+        if options is None:
+            return None
+        if not isinstance(options, Mapping):
+            raise ConfigError(f"reset options must be a dict, got {options!r}")
+        unknown = sorted(str(key) for key in options if key not in RESET_OPTIONS)
+        if unknown:
+            why = (
+                "; the region is fixed when the world is built: make a new env, "
+                f"gym.make({self.spec.id if self.spec else 'TowerArm-v0'!r}, region=...)"
+                if "region" in unknown
+                else ""
+            )
+            raise ConfigError(
+                f"unknown reset option(s) {unknown}; supported: {', '.join(RESET_OPTIONS)}{why}"
+            )
+        k = options.get("query")
+        if k is None:
+            return None
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= int(k) < len(self.queries):
+            raise QueryError(f"options['query']={k!r} is not an index into this env's {len(self.queries)} queries")
+        return int(k)
+
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
-        """Move by the scaled action, stopping before a collision; see the class docstring."""
+        """Move by the scaled action, stopping before a collision; see the class docstring.
+
+        Raises:
+            ClosedEnvError: After :meth:`close`.
+            ResetNeeded: Before the first :meth:`reset`.
+            ValueError: An action of the wrong shape or with a non-finite value (the state is unchanged).
+        """
+        self._require_open("step")
         if self._q is None or self._problem is None:
             raise ResetNeeded("call reset() before step()")
         a = np.asarray(action, dtype=np.float64)
@@ -445,13 +372,13 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"action must be finite, got {a.tolist()}")
         a = np.clip(a, -1.0, 1.0)
         q0 = self._q
-        target = np.clip(q0 + a * self._step_scale, self._lower, self._upper)
+        target = np.clip(q0 + a * self._step_scale, self._bounds.lower, self._bounds.upper)
         d0 = self._state["distance"]
         state = self._move(q0, target)
         self._q = state["q"]
         self._state = state
         info = self._info(state["collision"], state["n_checks"])
-        reward = self._reward(d0, a, info)
+        reward = step_reward(self.reward_type, self.weights, d0, a, info)
         terminated = bool(
             (self.terminate_on_success and info["is_success"])
             or (self.terminate_on_collision and info["collision"])
@@ -460,78 +387,34 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
             self._render_human()
         return self._observation(), reward, terminated, False, info
 
-    def _self_distances(self, q: FloatArray) -> FloatArray:
-        """Distance (m) of each of the world's self-collision pairs at ``q`` (capped)."""
-        w = self.world
-        w.set_joints(q)
-        c = w.client
-        out = np.full(len(w.self_pairs), SELF_DISTANCE_CAP)
-        for k, (a, b) in enumerate(w.self_pairs):
-            pts = c.getClosestPoints(w.robot_id, w.robot_id, SELF_DISTANCE_CAP, linkIndexA=a, linkIndexB=b)
-            if pts:
-                out[k] = min(SELF_DISTANCE_CAP, min(float(p[8]) for p in pts))
-        return out
-
-    def _free_fraction(self, state: dict[str, Any], link_sweep: FloatArray, pair_sweep: FloatArray) -> float:
-        """Fraction of the motion (from ``state``'s end) that no arm point can cover to reach a contact.
-
-        Link ``k`` moves at most ``link_sweep[k]`` over the whole motion; against the fixed tower and platform
-        that must stay below its clearance minus the margin; a self-collision pair approaches at most by
-        ``pair_sweep`` (only the joints between its two links move them relative to each other).
-        """
-        w = self.world
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tower = np.where(link_sweep > 0, (state["clearances"] - w.margin) / link_sweep, np.inf)
-            pair = np.where(pair_sweep > 0, (state["self_distances"] - w.self_margin) / pair_sweep, np.inf)
-        frac = np.concatenate([tower, pair])
-        return float(frac.min()) if len(frac) else math.inf
-
     def _move(self, q0: FloatArray, target: FloatArray) -> dict[str, Any]:
         """Check the joint-space motion q0→target; return the measured state where the arm ends.
 
         The motion is checked as the planners check an edge: configurations at most 2.5 mm of arm motion
         apart (:meth:`PlanningProblem.edge_joints`), each with :meth:`World.in_collision`. The per-link
         tower clearances and self-pair distances at both ends certify a stretch next to each end as free
-        (no point of the link can cover its gap: a conservative, continuous test), so only the rest is
-        checked configuration by configuration. A collision stops the arm at the last free configuration.
+        (no point of the link can cover its gap: a conservative, continuous test,
+        :func:`towerbench.envs.motion.unchecked_span`), so only the rest is checked configuration by
+        configuration. A collision stops the arm at the last free configuration.
         """
         assert self._problem is not None
-        s0 = self._state
         end = self._measure(target)
         qs = self._problem.edge_joints(q0, target, DEFAULT_MAX_SWEEP)
         assert qs is not None  # joint-space edges always exist
-        n = len(qs) - 1
-        dq = np.abs(target - q0)
-        link_sweep, pair_sweep = self._link_radii @ dq, self._pair_radii @ dq
-        if not link_sweep.any():  # no motion: the target is the (free) start
-            first, last = 1, 0
-        else:
-            # configuration i lies at fraction i/n of the motion (sweeps grow linearly in joint space)
-            first = max(1, math.ceil(self._free_fraction(s0, link_sweep, pair_sweep) * n))
-            last = min(n, n - math.ceil(self._free_fraction(end, link_sweep, pair_sweep) * n))
+        w = self.world
+        first, last = unchecked_span(
+            self._state, end, np.abs(target - q0), len(qs) - 1, self._link_radii, self._pair_radii,
+            w.margin, w.self_margin,
+        )
         checks = 0
         for i in range(first, last + 1):
             checks += 1
-            if self.world.in_collision(qs[i]):
+            if w.in_collision(qs[i]):
                 stop = self._measure(qs[i - 1])
                 stop.update(collision=True, n_checks=checks)
                 return stop
         end.update(collision=False, n_checks=checks)
         return end
-
-    def _reward(self, d0: float, action: FloatArray, info: dict[str, Any]) -> float:
-        w = self.weights
-        success, collision = float(info["is_success"]), float(info["collision"])
-        if self.reward_type == "sparse":
-            return success - collision
-        sing = max(0.0, 1.0 - info["manipulability"] / w.singularity_threshold)
-        return float(
-            w.progress * (d0 - info["distance"])
-            + w.success * success
-            - w.collision * collision
-            - w.singularity * sing
-            - w.action * float(np.mean(action**2))
-        )
 
     # ------------------------------------------------------------------ planning
     def planning_problem(self, space: str = "task", from_current: bool = False) -> PlanningProblem:
@@ -543,8 +426,10 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
                 only: task-space states carry the query's fixed tool orientation, which the arm has left).
 
         Raises:
-            ResetNeeded: No episode yet. ConfigError: ``from_current`` in task space.
+            ClosedEnvError: After :meth:`close`. ResetNeeded: No episode yet. ConfigError: ``from_current``
+                in task space.
         """
+        self._require_open("planning_problem")
         if self._query is None or self._q is None:
             raise ResetNeeded("call reset() before planning_problem()")
         query = self._query
@@ -570,20 +455,17 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # ------------------------------------------------------------------ rendering
     def _frame(self) -> np.ndarray:
-        from towerbench.render import add_marker, camera_image
-
         if self._q is None:
             raise ResetNeeded("call reset() before render()")
-        c = self.world.client
-        if self._goal_marker is None:
-            self._goal_marker = add_marker(self.world, self._goal, (0.9, 0.1, 0.1, 1.0))
-        c.resetBasePositionAndOrientation(self._goal_marker, self._goal.tolist(), [0.0, 0.0, 0.0, 1.0])
-        self.world.set_joints(self._q)
-        target = (self._state["tip"] + self._goal) / 2
-        return camera_image(self.world, target, distance=1.6, width=self.width, height=self.height)
+        return self._renderer.frame(self._q, self._state["tip"], self._goal)
 
     def render(self) -> np.ndarray | None:
-        """An RGB frame (``rgb_array``), or show it (``human``); ``None`` without a render mode."""
+        """An RGB frame (``rgb_array``), or show it (``human``); ``None`` without a render mode.
+
+        Raises:
+            ClosedEnvError: After :meth:`close`. ResetNeeded: Before the first :meth:`reset`.
+        """
+        self._require_open("render")
         if self.render_mode == "rgb_array":
             return self._frame()
         if self.render_mode == "human":
@@ -593,37 +475,15 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
     def _render_human(self) -> None:
         frame = self._frame()
         self.last_frame = frame
-        if self._viewer is None:
-            if not _has_display():
-                # a logged warning, not warnings.warn: env checkers treat any Python warning as a failure
-                log.warning(
-                    "render_mode='human' found no display; frames are not shown, only kept in "
-                    "env.unwrapped.last_frame (use render_mode='rgb_array' to record them)"
-                )
-                self._viewer = False
-            else:
-                import matplotlib.pyplot as plt
-
-                plt.ion()
-                fig, ax = plt.subplots()
-                ax.axis("off")
-                self._viewer = (fig, ax.imshow(frame))
-        if self._viewer:
-            import matplotlib.pyplot as plt
-
-            fig, image = self._viewer
-            image.set_data(frame)
-            fig.canvas.draw_idle()
-            plt.pause(1.0 / self.metadata["render_fps"])
+        self._renderer.show(frame, self.metadata["render_fps"])
 
     def close(self) -> None:
-        """Close the viewer and the world's PyBullet client (idempotent)."""
-        if self._viewer:
-            import matplotlib.pyplot as plt
-
-            plt.close(self._viewer[0])
-        self._viewer = None
+        """Close the viewer and the world's PyBullet client (idempotent); the env is unusable afterwards."""
+        renderer = getattr(self, "_renderer", None)
+        if renderer is not None:
+            renderer.close()
         world = getattr(self, "world", None)
         if world is not None:
             world.close()
+        self._closed = True
         super().close()

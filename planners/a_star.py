@@ -8,6 +8,10 @@ reached through another parent. The start connects to the grid vertices within `
 (default: one cell diagonal) and any vertex within ``connect_radius`` of the goal connects to the
 goal, both by straight motions checked lazily the same way. Ties are broken by insertion order, so
 the search is deterministic (it uses no randomness).
+
+Outcomes: ``exact`` with the grid path; ``no_path`` when the open list runs empty (every vertex reachable
+from the start was expanded: there is no path at this resolution, a proof, not a timeout); ``timeout``
+when the deadline or the iteration cap stops the search first.
 """
 
 from __future__ import annotations
@@ -15,18 +19,20 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
-import time
 from typing import Any, ClassVar
 
 import numpy as np
 from towerbench.planners.common.paths import path_length
 
-from towerbench.planner import Budget, Planner, PlanResult, Status
+from towerbench.errors import ConfigError
+from towerbench.planner import Deadline, Param, Planner, PlanResult, Status
 from towerbench.problem_api import ProblemAPI
 from towerbench.types import FloatArray, ProgressCallback
 
 _OFFSETS = np.array([o for o in itertools.product((-1, 0, 1), repeat=3) if any(o)], dtype=np.int64)
 _OFFSET_LEN = np.linalg.norm(_OFFSETS, axis=1)
+#: Largest grid searched (2 bytes of state per vertex: 400 MB); a finer resolution is a config error.
+MAX_GRID_VERTICES = 200_000_000
 
 
 class AStarGrid(Planner):
@@ -39,15 +45,22 @@ class AStarGrid(Planner):
         "connect_radius": None,
         "heuristic_weight": 1.0,
     }
+    params_spec: ClassVar[dict[str, Param]] = {
+        "resolution": Param(float, low=0.0, low_inclusive=False, doc="grid spacing (m)"),
+        "connect_radius": Param(
+            float, low=0.0, low_inclusive=False, nullable=True, doc="start/goal join radius; null = one cell diagonal"
+        ),
+        "heuristic_weight": Param(float, low=0.0, doc="weight of the heuristic (1 = optimal, 0 = Dijkstra)"),
+    }
 
     def _solve(
         self,
         problem: ProblemAPI,
-        budget: Budget,
+        deadline: Deadline,
         rng: np.random.Generator,
         progress: ProgressCallback | None,
     ) -> PlanResult:
-        t0 = time.perf_counter()
+        budget = deadline.budget
         checks0 = (problem.n_config_checks, problem.n_motion_checks)
         h_res = float(self.params["resolution"])
         radius = h_res * math.sqrt(3.0) if self.params["connect_radius"] is None else float(
@@ -58,7 +71,13 @@ class AStarGrid(Planner):
         upper = np.asarray(problem.upper, dtype=float)
         start = np.asarray(problem.start, dtype=float)
         goal = np.asarray(problem.goal, dtype=float)
-        shape = np.floor((upper - lower) / h_res + 1e-9).astype(np.int64) + 1
+        shape_f = np.floor((upper - lower) / h_res + 1e-9) + 1.0  # in floats: a tiny resolution must not overflow
+        if float(np.prod(shape_f)) > MAX_GRID_VERTICES:
+            raise ConfigError(
+                f"planner {self.name}: parameter resolution={h_res!r} gives a grid of {np.prod(shape_f):.3g} "
+                f"vertices over these bounds; the limit is {MAX_GRID_VERTICES:.3g}"
+            )
+        shape = shape_f.astype(np.int64)
         n_cells = int(np.prod(shape))
         strides = np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64)
         start_id, goal_id = n_cells, n_cells + 1  # the two off-grid vertices
@@ -99,10 +118,10 @@ class AStarGrid(Planner):
         push(start_id, 0.0, -1, start)
         expansions = 0
         found = False
+        stopped = False  # by the deadline or the iteration cap (not by an exhausted grid)
         while heap:
-            if budget.max_iterations is not None and expansions >= budget.max_iterations:
-                break
-            if time.perf_counter() - t0 >= budget.time_limit:
+            if (budget.max_iterations is not None and expansions >= budget.max_iterations) or deadline.expired():
+                stopped = True
                 break
             _, _, g, v, par = heapq.heappop(heap)
             if closed[v]:
@@ -148,7 +167,7 @@ class AStarGrid(Planner):
 
         result = PlanResult(
             success=False,
-            status=Status.TIMEOUT,
+            status=Status.TIMEOUT if stopped else Status.NO_PATH,
             iterations=expansions,
             tree_sizes=[int(closed.sum())],
             extra={
@@ -167,7 +186,7 @@ class AStarGrid(Planner):
             result.success = True
             result.path = path
             result.cost = path_length(path)
-            result.first_solution_time_s = time.perf_counter() - t0
+            result.first_solution_time_s = deadline.elapsed()
             result.progress = [(result.first_solution_time_s, result.cost)]
             if progress is not None:
                 progress(result.first_solution_time_s, result.cost)

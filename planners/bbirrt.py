@@ -1,7 +1,8 @@
 """BBI-RRT* Connect and its two ablations from the seed paper's comparison (Tables 2–4).
 
-All three are :class:`~towerbench.planners.rrt_star_connect.RRTStarConnectCore` with different switches;
-the algorithm, the parameters and where we had to read the paper are documented there.
+All three are :class:`~towerbench.planners.common.rrt_star_connect_core.RRTStarConnectCore` with
+different switches; the algorithm, the parameters (and their ranges) and where we had to read the paper
+are documented there.
 
 * ``bbirrt`` — BBI-RRT* Connect: BAS + multi-constraint objective + informed sampling.
 * ``bas_rrt_star_connect`` — BAS-RRT* Connect: BAS only.
@@ -12,7 +13,7 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
-from towerbench.planners.rrt_star_connect import RRTStarConnectCore
+from towerbench.planners.common.rrt_star_connect_core import RRTStarConnectCore
 
 
 class BBIRRTStarConnect(RRTStarConnectCore):

@@ -1,7 +1,7 @@
 """Single-tree Informed RRT* (Gammell et al. 2014), the seed's "Informed RRT*" baseline.
 
 It shares the tree (:class:`~towerbench.planners.common.tree.Tree`), RRT* extend/rewire
-(:class:`~towerbench.planners.rrt_star_connect.RRTStarOps`), informed sampler and pruning with
+(:class:`~towerbench.planners.common.rrt_star_connect_core.RRTStarOps`), informed sampler and pruning with
 BBI-RRT* Connect. One tree grows from the start; a node within ``step_size`` of the goal with a valid
 motion to it adds the goal as a node, which later rewiring (and any closer node) can only make
 cheaper. Before the first solution samples are uniform with ``goal_bias``; after it they are uniform
@@ -11,16 +11,23 @@ in the informed ellipsoid, and the tree is pruned when the best cost drops by ``
 from __future__ import annotations
 
 import math
-import time
 from typing import Any, ClassVar
 
 import numpy as np
 from towerbench.planners.common.informed import InformedSampler, prunable
 from towerbench.planners.common.paths import path_length
+from towerbench.planners.common.rrt_star_connect_core import (
+    GAMMA,
+    GOAL_BIAS,
+    ITER_MAX,
+    PRUNE_THRESHOLD,
+    REWIRE_RADIUS,
+    STEP_SIZE,
+    make_ops,
+)
 from towerbench.planners.common.tree import Tree
-from towerbench.planners.rrt_star_connect import make_ops
 
-from towerbench.planner import Budget, Planner, PlanResult, Status
+from towerbench.planner import Deadline, Param, Planner, PlanResult, Status
 from towerbench.problem_api import ProblemAPI
 from towerbench.types import ProgressCallback
 
@@ -40,25 +47,34 @@ class InformedRRTStar(Planner):
         "prune_threshold": 0.05,
         "informed": True,
     }
+    params_spec: ClassVar[dict[str, Param]] = {
+        "iter_max": ITER_MAX,
+        "step_size": STEP_SIZE,
+        "goal_bias": GOAL_BIAS,
+        "rewire_radius": REWIRE_RADIUS,
+        "gamma": GAMMA,
+        "prune_threshold": PRUNE_THRESHOLD,
+        "informed": Param(bool, doc="switch: informed sampling and pruning after the first solution"),
+    }
 
     def _solve(
         self,
         problem: ProblemAPI,
-        budget: Budget,
+        deadline: Deadline,
         rng: np.random.Generator,
         progress: ProgressCallback | None,
     ) -> PlanResult:
         p = self.params
-        t0 = time.perf_counter()
+        budget = deadline.budget
         checks0 = (problem.n_config_checks, problem.n_motion_checks)
         start = np.asarray(problem.start, dtype=float)
         goal = np.asarray(problem.goal, dtype=float)
         lower = np.asarray(problem.lower, dtype=float)
         upper = np.asarray(problem.upper, dtype=float)
-        ops = make_ops(problem, p, kinematics=False)
+        ops = make_ops(problem, p, kinematics=False, deadline=deadline)
         step = ops.step
         tree = Tree(start, target=goal)
-        sampler = InformedSampler(start, goal, lower, upper)
+        sampler = InformedSampler(start, goal, lower, upper, deadline=deadline)
         goal_bias = float(p["goal_bias"])
         max_iter = budget.iteration_cap(p["iter_max"])
         goal_idx = -1
@@ -71,7 +87,7 @@ class InformedRRTStar(Planner):
         while True:
             if max_iter is not None and it >= max_iter:
                 break
-            if time.perf_counter() - t0 >= budget.time_limit:
+            if deadline.expired():
                 break
             it += 1
             if p["informed"] and goal_idx >= 0:
@@ -95,7 +111,7 @@ class InformedRRTStar(Planner):
                     tree.rewire(goal_idx, new, tree.cost[new] + d_goal)
             if goal_idx >= 0 and tree.cost[goal_idx] < best_cost - 1e-12:
                 best_cost = float(tree.cost[goal_idx])
-                elapsed = time.perf_counter() - t0
+                elapsed = deadline.elapsed()
                 if first_time is None:
                     first_time = elapsed
                 progress_log.append((elapsed, best_cost))

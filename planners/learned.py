@@ -29,6 +29,7 @@ Task space only (the frame is defined on end-effector positions).
 from __future__ import annotations
 
 import functools
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, ClassVar
@@ -37,7 +38,7 @@ import numpy as np
 from towerbench.planners.bbirrt import RRTStarConnect
 from towerbench.planners.learned_model import SamplerModel, query_frame
 
-from towerbench.errors import ConfigError
+from towerbench.planner import Deadline, Param
 from towerbench.problem_api import ProblemAPI
 from towerbench.resources import asset_path
 from towerbench.types import State
@@ -80,12 +81,16 @@ class LearnedSamplerRRTConnect(RRTStarConnect):
         "region": None,
         "max_redraws": 10,
     }
+    params_spec: ClassVar[dict[str, Param]] = {
+        **RRTStarConnect.params_spec,
+        "lam": Param(float, low=0.0, high=1.0, doc="probability λ that a free sample comes from the model"),
+        "model": Param((str, os.PathLike), nullable=True, doc="path of a trained .npz model; null = the shipped one"),
+        "region": Param((str, int), nullable=True, doc="which region's mixture; null = recognised from the bounds"),
+        "max_redraws": Param(int, low=0, doc="redraws of a model sample outside the bounds before a uniform one"),
+    }
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
-        lam = float(self.params["lam"])
-        if not 0.0 <= lam <= 1.0:
-            raise ConfigError(f"learned: lam must be in [0, 1], got {lam}")
         self._model: SamplerModel | None = None
 
     @property
@@ -95,9 +100,11 @@ class LearnedSamplerRRTConnect(RRTStarConnect):
             self._model = load_model(self.params["model"])
         return self._model
 
-    def _free_sampler(self, problem: ProblemAPI) -> Callable[[np.random.Generator], State]:
+    def _free_sampler(
+        self, problem: ProblemAPI, deadline: Deadline
+    ) -> Callable[[np.random.Generator], State]:
         lam = float(self.params["lam"])
-        uniform = super()._free_sampler(problem)
+        uniform = super()._free_sampler(problem, deadline)
         if lam <= 0.0:
             return uniform  # exactly rrt_star_connect (same random stream)
         model = self.model
@@ -117,7 +124,9 @@ class LearnedSamplerRRTConnect(RRTStarConnect):
         def sample(rng: np.random.Generator) -> State:
             if rng.random() >= lam:
                 return uniform(rng)
-            for _ in range(max_redraws + 1):
+            for k in range(max_redraws + 1):
+                if k > 0 and deadline.expired():
+                    break
                 x = start + scale * (rot @ mixture.sample(rng, 1)[0])
                 if np.all(x >= lower) and np.all(x <= upper):
                     return x

@@ -105,8 +105,11 @@ PLUGIN = textwrap.dedent(
         return ToySource(spec)
     '''
 )
-ENTRY_POINTS = "[towerbench.planners]\ntoy_line = tb_toy_plugin:ToyLine\ntoy_crash = tb_toy_plugin:ToyCrash\n"
-FACTORY = "problem_factory=tb_toy_plugin:toy_problems"
+ENTRY_POINTS = (
+    "[towerbench.planners]\ntoy_line = tb_toy_plugin:ToyLine\ntoy_crash = tb_toy_plugin:ToyCrash\n"
+    "[towerbench.problems]\ntoy = tb_toy_plugin:toy_problems\n"
+)
+FACTORY = "problem_factory=toy"
 
 
 @pytest.fixture(scope="module")
@@ -369,7 +372,7 @@ def test_runner_in_process_seeds_crash_and_problem_factory(in_process_plugin: Pa
         "queries": [1],
         "margin": 0.005,
         "progress": False,
-        "problem_factory": "tb_toy_plugin:toy_problems",
+        "problem_factory": "toy",
     }
     spec = validate(base)
     made = []

@@ -10,10 +10,11 @@ import pytest
 from towerbench import robot as rb
 from towerbench.planner import Budget, make_planner
 from towerbench.problem import make_problem
-from towerbench.twin import registration as rg
 from towerbench.twin.as_built import make_as_built
 from towerbench.twin.cli import simulate_registration, write_corrected_scene
 from towerbench.twin.execution import ExecutionParams, execute_path, time_parameterize
+from towerbench.twin.icp import point_to_plane_rmse
+from towerbench.twin.model_cloud import surface_distance
 from towerbench.twin.named import build_named_queries, load_named_queries
 from towerbench.twin.scan import TowerScanner, default_viewpoints
 from towerbench.world import World
@@ -39,10 +40,10 @@ def test_rmse_is_point_to_plane_as_in_section_3_1():
     dst[:, 2] -= resid  # n_iᵀ(P_i − P_ji) = resid_i with n = +z
     dst[:, :2] += rng.uniform(-0.01, 0.01, (50, 2))  # tangential offsets do not count
     normals = np.tile([0.0, 0.0, 1.0], (50, 1))
-    assert rg.point_to_plane_rmse(np.eye(4), src, dst, normals) == pytest.approx(np.sqrt(np.mean(resid**2)))
+    assert point_to_plane_rmse(np.eye(4), src, dst, normals) == pytest.approx(np.sqrt(np.mean(resid**2)))
     t = np.eye(4)
     t[2, 3] = 0.003
-    assert rg.point_to_plane_rmse(t, src, dst, normals) == pytest.approx(np.sqrt(np.mean((resid + 0.003) ** 2)))
+    assert point_to_plane_rmse(t, src, dst, normals) == pytest.approx(np.sqrt(np.mean((resid + 0.003) ** 2)))
 
 
 def test_scan_points_lie_on_the_as_built_surfaces(world1):
@@ -52,7 +53,7 @@ def test_scan_points_lie_on_the_as_built_surfaces(world1):
     with TowerScanner(ab.primitives) as scanner:
         scan = scanner.scan(vp, ab.offset @ world1.base_pose, world1.base_pose, rng)
     world_pts = scan.clean @ ab.offset[:3, :3].T + ab.offset[:3, 3]
-    d = rg.surface_distance(ab.primitives, world_pts[::10])
+    d = surface_distance(ab.primitives, world_pts[::10])
     assert np.median(d) < 1e-5  # depth buffer → metric depth → back-projection is exact
     # bolts too: they are rendered as 256-gon meshes (PyBullet's <cylinder> put them ~1 mm off)
     assert np.percentile(d, 99.9) < 1e-5

@@ -60,3 +60,7 @@ class PlannerLoadError(TowerbenchError):
 
 class ConfigError(TowerbenchError, ValueError):
     """A malformed configuration value (negative budget, bad space name, …)."""
+
+
+class OutputError(TowerbenchError):
+    """The output directory cannot be written (read-only, under a file, a full disk) or is in use."""

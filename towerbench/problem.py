@@ -24,7 +24,7 @@ import numpy as np
 
 from towerbench import robot as rb
 from towerbench.collision.order import bisection_order
-from towerbench.errors import ConfigError, InvalidStateError
+from towerbench.errors import ConfigError, InvalidStateError, QueryError
 from towerbench.queries import Query, get_query
 from towerbench.robot.fk_compiled import manipulability_compiled
 from towerbench.robot.ik_compiled import (
@@ -42,6 +42,8 @@ SPACES = ("task", "joint")
 COLLISION_BACKENDS = ("fast", "exact")
 #: Longest distance any arm point may move between two checked configurations (m).
 DEFAULT_MAX_SWEEP = 0.0025
+#: How far (m) a query's joint vector may put the tool from the query's position (frozen sets: < 1e-9 m).
+JOINT_POSITION_TOL = 1e-3
 
 __all__ = ["MAX_LINK_RADIUS", "PlanningProblem", "arm_reach", "joint_sweep_radii", "make_problem"]
 
@@ -115,9 +117,18 @@ class PlanningProblem:
 
     # ------------------------------------------------------------------ helpers
     def _joints_or_ik(self, joints: FloatArray, position: FloatArray, which: str) -> FloatArray:
+        """The query's joint vector (checked against its position), or IK where the query gives none."""
         joints = np.asarray(joints, float)
         if joints.shape == (6,) and np.isfinite(joints).all():
+            err = float(np.linalg.norm(self._world.ee_position(joints) - np.asarray(position, float)))
+            if err > JOINT_POSITION_TOL:
+                raise QueryError(
+                    f"query {self.query.name!r}: {which} joints reach a tool position {err * 1000:.1f} mm from the "
+                    f"query's {which} position (tolerance {JOINT_POSITION_TOL * 1000:.1f} mm)"
+                )
             return joints.copy()
+        if not np.isnan(joints).all():  # Query.from_dict only leaves all-NaN for "no joints given"
+            raise QueryError(f"query {self.query.name!r}: {which} joints must be 6 finite numbers")
         q = self._ik(np.asarray(position, float)[None])
         if q is None or not np.isfinite(q[0]).all():
             raise InvalidStateError(which, "unreachable", f"no IK on branch {self.query.branch}")
@@ -368,6 +379,8 @@ def make_problem(
     Raises:
         UnknownRegionError, QueryError, InvalidStateError, ConfigError.
     """
+    if not isinstance(query, Query) and (isinstance(query, bool) or not isinstance(query, (int, np.integer))):
+        raise QueryError(f"query must be a query index (int) or a Query, got {query!r}")
     if world is None:
         world = World(region, margin=margin)
     q = query if isinstance(query, Query) else get_query(world.region.id, int(query))

@@ -23,13 +23,14 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from towerbench.errors import AssetError, QueryError
+from towerbench.errors import AssetError, ConfigError, QueryError
 from towerbench.resources import asset_path
 from towerbench.types import FloatArray
 
@@ -74,8 +75,8 @@ class Query:
                 branch=int(d["branch"]),
                 start_position=np.asarray(d["start"]["position"], float),
                 goal_position=np.asarray(d["goal"]["position"], float),
-                start_joints=np.asarray(d["start"].get("joints", [math.nan] * 6), float),
-                goal_joints=np.asarray(d["goal"].get("joints", [math.nan] * 6), float),
+                start_joints=_joints(d["start"], f"{where}.start"),
+                goal_joints=_joints(d["goal"], f"{where}.goal"),
                 straight_line_free=bool(d.get("straight_line_free", False)),
             )
         except (KeyError, TypeError, ValueError) as err:
@@ -91,6 +92,24 @@ class Query:
         return q
 
 
+def _joints(end: dict[str, Any], where: str) -> FloatArray:
+    """An end's joint vector: 6 finite numbers, or all-NaN when the query gives none (IK fills it in)."""
+    if end.get("joints") is None:
+        return np.full(6, math.nan)
+    try:
+        q = np.asarray(end["joints"], float)
+    except (TypeError, ValueError) as err:
+        raise QueryError(f"{where}.joints must be 6 numbers ({err})") from err
+    if q.shape != (6,) or not np.isfinite(q).all():
+        raise QueryError(f"{where}.joints must be 6 finite numbers, got {end['joints']!r}")
+    return q
+
+
+def query_hash(query: Query) -> str:
+    """SHA-256 of one query's canonical content (what a trial's identity records of its query)."""
+    return queries_hash([query.to_dict()])
+
+
 def queries_hash(queries: list[dict[str, Any]]) -> str:
     """SHA-256 of the canonical JSON of a query list (keys sorted, floats repr-exact)."""
     blob = json.dumps(queries, sort_keys=True, separators=(",", ":")).encode()
@@ -102,10 +121,32 @@ def query_file(region: int, directory: Path | None = None) -> Path:
     return (Path(directory) if directory is not None else asset_path("queries")) / f"region{region}.json"
 
 
-def parse_query_set(doc: dict[str, Any], where: str) -> list[Query]:
-    """Parse a query-set document (the file format above)."""
-    if not isinstance(doc, dict) or "queries" not in doc:
+def parse_query_set(doc: dict[str, Any], where: str, region: int | None = None) -> list[Query]:
+    """Parse a query-set document (the file format above).
+
+    Args:
+        doc: The parsed JSON.
+        where: Where it came from (for messages).
+        region: The region the queries will run in; a document marked for another region is refused.
+
+    Raises:
+        QueryError: Not a query set, an unknown ``format``, another region, no queries, or a malformed query.
+    """
+    if not isinstance(doc, dict) or not isinstance(doc.get("queries"), list):
         raise QueryError(f"{where}: not a query set (expected a JSON object with a 'queries' list)")
+    fmt = doc.get("format", FORMAT)
+    if fmt != FORMAT:
+        raise QueryError(f"{where}: unknown format {fmt!r} (this towerbench reads {FORMAT!r})")
+    marked = doc.get("region")
+    if marked is not None and (isinstance(marked, bool) or not isinstance(marked, int)):
+        raise QueryError(f"{where}: 'region' must be an integer region id, got {marked!r}")
+    if region is not None and marked is not None and marked != region:
+        raise QueryError(f"{where}: the queries are for region {marked}, not region {region}")
+    if not doc["queries"]:
+        raise QueryError(f"{where}: the query set is empty")
+    for i, d in enumerate(doc["queries"]):
+        if not isinstance(d, dict):
+            raise QueryError(f"{where}[{i}]: a query must be a JSON object, got {d!r}")
     return [Query.from_dict(d, f"{where}[{i}]") for i, d in enumerate(doc["queries"])]
 
 
@@ -136,14 +177,14 @@ def load_queries(region: int, verify: bool = True, directory: Path | None = None
     return parse_query_set(doc, str(path))
 
 
-def load_query_file(path: str | Path) -> list[Query]:
-    """Load user-supplied queries (the same format; no hash check)."""
+def load_query_file(path: str | Path, region: int | None = None) -> list[Query]:
+    """Load user-supplied queries (the same format; no hash check), refusing a file marked for another region."""
     path = Path(path)
     try:
         doc = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as err:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise QueryError(f"query file {path} unreadable: {err}") from err
-    return parse_query_set(doc, str(path))
+    return parse_query_set(doc, f"query file {path}", region=region)
 
 
 def save_queries(region: int, queries: list[Query], directory: Path | None = None) -> Path:
@@ -166,3 +207,39 @@ def get_query(region: int, index: int) -> Query:
     if not 0 <= index < len(qs):
         raise QueryError(f"query {index} out of range: region {region} has queries 0..{len(qs) - 1}")
     return qs[index]
+
+
+#: Every ``HELD_OUT_EVERY``-th query of a set (ids 3, 7, 11, … of a frozen set) is held out for evaluation.
+HELD_OUT_EVERY = 4
+#: The names :func:`split_queries` accepts.
+SPLITS = ("all", "train", "test")
+
+
+def split_queries(queries: Sequence[Query], split: str) -> list[Query]:
+    """The ``"train"``, ``"test"`` (held-out) or ``"all"`` part of a query set.
+
+    The one place the split is defined: the Gym environments' episode pools, the RL training CLI and the
+    learned sampler's training and evaluation all use it, so no held-out query is ever trained on.
+
+    Queries at positions 3, 7, 11, … (every fourth) are held out; a set of fewer than four keeps its last
+    query held out, and a one-query set uses that query for both parts.
+
+    Args:
+        queries: The query set, in its file order.
+        split: ``"all"``, ``"train"`` or ``"test"``.
+
+    Returns:
+        The part's queries, in their original order.
+
+    Raises:
+        ConfigError: An unknown ``split``.
+    """
+    qs = list(queries)
+    if split == "all":
+        return qs
+    held = set(range(HELD_OUT_EVERY - 1, len(qs), HELD_OUT_EVERY)) or {len(qs) - 1}
+    if split == "test":
+        return [q for i, q in enumerate(qs) if i in held]
+    if split == "train":
+        return [q for i, q in enumerate(qs) if i not in held] or qs
+    raise ConfigError(f"unknown query split {split!r}; choose one of {', '.join(SPLITS)}")

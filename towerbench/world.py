@@ -33,26 +33,11 @@ with quiet_stdout():  # pybullet prints its build time on import
 from towerbench import robot as rb
 from towerbench import tower as tw
 from towerbench.errors import ConfigError
+from towerbench.transforms import pose_matrix
 from towerbench.types import BoolArray, FloatArray
 
 if TYPE_CHECKING:
     from towerbench.collision import FastChecker
-
-
-def pose_matrix(pos: FloatArray, quat_xyzw: FloatArray) -> FloatArray:
-    """4×4 homogeneous matrix from a position and an ``xyzw`` quaternion."""
-    x, y, z, w = (float(v) for v in quat_xyzw)
-    rot = np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-    t = np.eye(4)
-    t[:3, :3] = rot
-    t[:3, 3] = np.asarray(pos, float)
-    return t
 
 
 @dataclass(frozen=True)

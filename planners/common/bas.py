@@ -24,6 +24,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from towerbench.planner import Deadline
 from towerbench.types import FloatArray, State
 
 
@@ -88,6 +89,7 @@ class Beetle:
         rng: np.random.Generator,
         is_valid: Callable[[State], bool] | None = None,
         probes: list[FloatArray] | None = None,
+        deadline: Deadline | None = None,
     ) -> bool:
         """One BAS update (Eq. 3–9).
 
@@ -95,6 +97,7 @@ class Beetle:
             rng: Random generator.
             is_valid: State validity test (the collision "trigger"); ``None`` treats all as free.
             probes: If given, the antenna points and ``X_new`` are appended (for visualization).
+            deadline: Polled between direction redraws; at the deadline the update ends as a stall.
 
         Returns:
             Whether ``X_best`` improved.
@@ -102,7 +105,9 @@ class Beetle:
         self.updates += 1
         n = self.x_best.shape[0]
         step, spacing = self.step, self.spacing
-        for _ in range(self.max_redraws + 1):
+        for k in range(self.max_redraws + 1):
+            if k > 0 and deadline is not None and deadline.expired():
+                break  # the first draw always runs: the update's random stream does not depend on timing
             r = rng.uniform(-1.0, 1.0, n)
             norm = float(np.linalg.norm(r))
             if norm == 0.0:

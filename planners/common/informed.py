@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from towerbench.planner import Deadline
 from towerbench.types import BoolArray, FloatArray, State
 
 
@@ -75,6 +76,8 @@ class InformedSampler:
         upper: Upper bounds.
         max_tries: Rejection attempts before giving up on a sample (returns the last candidate clipped
             into the bounds; with a sane ellipsoid this never happens).
+        deadline: Polled between rejection attempts; at the deadline the last candidate is returned as
+            after ``max_tries`` (``None``: never expires).
     """
 
     def __init__(
@@ -84,6 +87,7 @@ class InformedSampler:
         lower: FloatArray | None = None,
         upper: FloatArray | None = None,
         max_tries: int = 1000,
+        deadline: Deadline | None = None,
     ) -> None:
         self.start = np.asarray(start, dtype=float)
         self.goal = np.asarray(goal, dtype=float)
@@ -94,6 +98,7 @@ class InformedSampler:
         self.lower = None if lower is None else np.asarray(lower, dtype=float)
         self.upper = None if upper is None else np.asarray(upper, dtype=float)
         self.max_tries = max_tries
+        self.deadline = deadline
         self._box_volume = (
             math.inf if self.lower is None else float(np.prod(self.upper - self.lower))
         )
@@ -131,7 +136,9 @@ class InformedSampler:
             return rng.uniform(self.lower, self.upper)
         box_first = self.volume(c_best) > self._box_volume
         x = self.center
-        for _ in range(self.max_tries):
+        for k in range(self.max_tries):
+            if k > 0 and self.deadline is not None and self.deadline.expired():
+                break
             if box_first:
                 x = rng.uniform(self.lower, self.upper)
                 if self.in_ellipsoid(x, c_best)[0]:

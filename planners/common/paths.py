@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 from towerbench.planners.common.tree import Tree
 
+from towerbench.planner import Deadline
 from towerbench.problem_api import ProblemAPI
 from towerbench.types import FloatArray
 
@@ -35,14 +36,25 @@ def join_trees(tree_start: Tree, i_start: int, tree_goal: Tree, i_goal: int) -> 
 
 
 def shortcut(
-    path: FloatArray, problem: ProblemAPI, rng: np.random.Generator, iterations: int = 100
+    path: FloatArray,
+    problem: ProblemAPI,
+    rng: np.random.Generator,
+    iterations: int = 100,
+    deadline: Deadline | None = None,
 ) -> FloatArray:
     """Random shortcutting: replace the stretch between two random waypoints by a straight motion
     when that motion is valid and shorter. Not applied by default (the seed does not).
+
+    Args:
+        path: ``(k, dim)`` waypoints.
+        problem: Checks the shortcut motions.
+        rng: Random generator.
+        iterations: Shortcut attempts.
+        deadline: Polled before each attempt; at the deadline the path so far is returned.
     """
     path = np.asarray(path, dtype=float).copy()
     for _ in range(iterations):
-        if len(path) < 3:
+        if len(path) < 3 or (deadline is not None and deadline.expired()):
             break
         i, j = sorted(rng.choice(len(path), size=2, replace=False))
         if j - i < 2:

@@ -23,8 +23,8 @@ from towerbench.errors import ConfigError, UnknownPlannerError
 
 SCHEMA_NAME = "run_schema"
 SPACES = ("task", "joint")
-#: How the default problem source is named (``module:function``); tests swap it.
-DEFAULT_PROBLEM_FACTORY = "towerbench.bench.runner:tower_problems"
+#: The default problem source: a name in the ``towerbench.problems`` entry-point group (plugins add others).
+DEFAULT_PROBLEM_FACTORY = "tower"
 #: ``query_file`` value selecting the packaged named queries (the paper's Tests A and B, Region 1).
 NAMED_QUERIES = "named"
 
@@ -70,7 +70,8 @@ class RunConfig:
         record: Write an MCAP recording when the recorder is installed.
         resume: Skip trials already in the output dir's ``results.jsonl``.
         progress: Show a progress bar on stderr.
-        problem_factory: ``module:function`` building the problem source (advanced; tests).
+        problem_factory: Name of a problem source registered in the ``towerbench.problems`` entry-point group
+            (``tower``: the tower world; plugins and tests register others). Never an import path.
     """
 
     planner: PlannerConfig = field(default_factory=PlannerConfig)
@@ -201,8 +202,12 @@ def validate(cfg: DictConfig | RunConfig | dict[str, Any]) -> RunSpec:
     if d.get("query_file") == NAMED_QUERIES and region != 1:
         raise ConfigError(f"query_file=named holds the paper's Tests A/B, which are in region 1, not region {region}")
     factory = str(d.get("problem_factory") or DEFAULT_PROBLEM_FACTORY)
-    if ":" not in factory:
-        raise ConfigError(f"problem_factory must be 'module:function', got {factory!r}")
+    from towerbench.bench.problems import problem_factories
+
+    if factory not in problem_factories():
+        raise ConfigError(
+            f"unknown problem_factory {factory!r}: registered problem sources are {', '.join(problem_factories())}"
+        )
     return RunSpec(
         planner=name,
         planner_params=dict(params),

@@ -1,13 +1,19 @@
 """The results store: ``results.jsonl``, one validated JSON object per trial (TRIAL_SCHEMA).
 
 Each trial is appended and flushed (and fsynced) as soon as it finishes, so a killed sweep loses no
-finished trial. A half-written last line (the process died mid-write) is moved aside to
-``results.rejected.jsonl`` on the next open, never silently dropped. Trials are keyed by
-(planner, region, query, run, space, seed) for resuming.
+finished trial. Lines that cannot count as a trial — a half-written last line of a killed run, a ``null``
+or non-object line, a NaN/Infinity constant, a record that breaks the schema — are moved aside to
+``results.rejected.jsonl`` when a run opens the file (under its lock), never silently dropped and never
+counted as done: their trials run again.
+
+A trial is identified by :func:`trial_identity`, a SHA-256 over everything that changes its outcome
+(:data:`IDENTITY_FIELDS`). Resume reuses a trial only if its identity matches, and every reader
+deduplicates by it, so a parameter sweep is never merged and a trial read twice counts once.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import math
@@ -30,8 +36,26 @@ log = logging.getLogger(__name__)
 
 RESULTS_NAME = "results.jsonl"
 REJECTED_NAME = "results.rejected.jsonl"
-KEY_FIELDS = ("planner", "region", "query", "run", "space", "seed")
-TrialKey = tuple[Any, ...]
+#: Record fields that change a trial's outcome; their values (and the towerbench version) make its identity.
+IDENTITY_FIELDS = (
+    "planner",
+    "planner_params",
+    "region",
+    "space",
+    "query",
+    "query_hash",
+    "seed",
+    "run",
+    "time_limit",
+    "max_iterations",
+    "stop_at_first",
+    "margin",
+    "collision",
+    "query_file",
+    "execute",
+    "code_commit",
+    "code_dirty",
+)
 
 _VALIDATOR = jsonschema.Draft202012Validator(TRIAL_SCHEMA)
 
@@ -40,9 +64,25 @@ class ResultsError(TowerbenchError):
     """A trial record that does not match the schema, or an unreadable results file."""
 
 
-def trial_key(record: dict[str, Any]) -> TrialKey:
-    """The resume key of a trial record."""
-    return tuple(record.get(k) for k in KEY_FIELDS)
+def _canonical(value: Any) -> str:
+    return json.dumps(_jsonable(value), sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def trial_identity(record: dict[str, Any]) -> str:
+    """The identity of a trial: SHA-256 (hex) of its :data:`IDENTITY_FIELDS` and the towerbench version.
+
+    Records written before identities existed (no ``trial_id``) get one from the same fields, missing ones
+    counting as ``null``, so old result sets stay readable and deduplicate consistently.
+    """
+    fields = {k: record.get(k) for k in IDENTITY_FIELDS}
+    fields["towerbench_version"] = (record.get("versions") or {}).get("towerbench")
+    return hashlib.sha256(_canonical(fields).encode()).hexdigest()
+
+
+def record_identity(record: dict[str, Any]) -> str:
+    """The record's stored ``trial_id``, or :func:`trial_identity` of its fields for older records."""
+    tid = record.get("trial_id")
+    return tid if isinstance(tid, str) and tid else trial_identity(record)
 
 
 def _jsonable(value: Any) -> Any:
@@ -60,6 +100,8 @@ def _jsonable(value: Any) -> Any:
 
 def validate_record(record: dict[str, Any]) -> dict[str, Any]:
     """Return the JSON-clean record, raising :class:`ResultsError` if it breaks TRIAL_SCHEMA."""
+    if not isinstance(record, dict):
+        raise ResultsError(f"trial record must be a JSON object, got {type(record).__name__}")
     clean = _jsonable(record)
     errors = sorted(_VALIDATOR.iter_errors(clean), key=lambda e: list(e.path))
     if errors:
@@ -69,8 +111,28 @@ def validate_record(record: dict[str, Any]) -> dict[str, Any]:
     return clean
 
 
+def _reject_constant(name: str) -> Any:
+    raise ValueError(f"non-finite number {name} (JSON has no NaN/Infinity)")
+
+
+def parse_line(line: str) -> dict[str, Any]:
+    """Parse and validate one ``results.jsonl`` line.
+
+    Raises:
+        ResultsError: Not JSON, not an object, a NaN/Infinity constant, or a schema violation.
+    """
+    try:
+        rec = json.loads(line, parse_constant=_reject_constant)
+    except ValueError as err:  # JSONDecodeError is a ValueError
+        raise ResultsError(f"unreadable line: {err}") from err
+    return validate_record(rec)
+
+
 class ResultsWriter:
     """Append-only ``results.jsonl`` writer; use as a context manager.
+
+    Opening it quarantines every line that is not a valid trial (see the module docstring); the caller
+    must hold the run directory's lock.
 
     Args:
         path: The file (created with its parent directory).
@@ -79,7 +141,7 @@ class ResultsWriter:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        repair_tail(self.path)
+        quarantine(self.path)
         self._fh = self.path.open("a", encoding="utf-8")
 
     def append(self, record: dict[str, Any]) -> dict[str, Any]:
@@ -100,8 +162,8 @@ class ResultsWriter:
         self.close()
 
 
-def repair_tail(path: Path) -> int:
-    """Move unparsable lines (a partial last line from a killed run) to ``results.rejected.jsonl``.
+def quarantine(path: Path) -> int:
+    """Move every line of ``path`` that is not a valid trial record to ``results.rejected.jsonl``.
 
     Returns:
         How many lines were moved.
@@ -109,68 +171,78 @@ def repair_tail(path: Path) -> int:
     if not path.exists() or path.stat().st_size == 0:
         return 0
     text = path.read_text(encoding="utf-8", errors="replace")
-    lines = text.splitlines()
     good, bad = [], []
-    for line in lines:
+    for i, line in enumerate(text.splitlines(), 1):
         if not line.strip():
             continue
         try:
-            json.loads(line)
-            good.append(line)
-        except json.JSONDecodeError:
+            parse_line(line)
+        except ResultsError as err:
             bad.append(line)
+            log.warning("%s:%d: %s — moved to %s; the trial will run again", path, i, err, REJECTED_NAME)
+        else:
+            good.append(line)
     if not bad and text.endswith("\n"):
         return 0
     if bad:
         with (path.parent / REJECTED_NAME).open("a", encoding="utf-8") as fh:
             fh.write("\n".join(bad) + "\n")
-        log.warning("moved %d unreadable line(s) of %s to %s", len(bad), path, REJECTED_NAME)
     tmp = path.with_suffix(".jsonl.tmp")
     tmp.write_text("".join(line + "\n" for line in good), encoding="utf-8")
     os.replace(tmp, path)
     return len(bad)
 
 
-def iter_records(path: str | Path, validate: bool = False) -> Iterator[dict[str, Any]]:
-    """Trial records of one ``results.jsonl`` (unparsable lines are skipped with a warning)."""
+def iter_records(path: str | Path) -> Iterator[dict[str, Any]]:
+    """Valid trial records of one ``results.jsonl``; other lines are skipped with a warning (never counted)."""
     path = Path(path)
     with path.open(encoding="utf-8") as fh:
         for i, line in enumerate(fh, 1):
             if not line.strip():
                 continue
             try:
-                rec = json.loads(line)
-            except json.JSONDecodeError:
-                log.warning("%s:%d: unreadable line skipped", path, i)
-                continue
-            yield validate_record(rec) if validate else rec
+                yield parse_line(line)
+            except ResultsError as err:
+                log.warning("%s:%d: skipped: %s", path, i, err)
 
 
-def read_results(paths: str | Path | Iterable[str | Path], validate: bool = False) -> list[dict[str, Any]]:
-    """Read and merge trial records from files or directories (searched for ``results.jsonl``).
+def read_results(paths: str | Path | Iterable[str | Path]) -> list[dict[str, Any]]:
+    """Read and merge valid trial records from files or directories (searched for ``results.jsonl``).
 
-    Duplicate keys keep the first record seen, so merging overlapping sweeps counts each trial once.
+    Records are deduplicated by trial identity (the first one seen wins), so merging overlapping sweeps
+    counts each trial once and different settings stay apart.
     """
     if isinstance(paths, (str, Path)):
         paths = [paths]
     files: list[Path] = []
     for p in map(Path, paths):
         files.extend(sorted(p.rglob(RESULTS_NAME)) if p.is_dir() else [p])
-    seen: set[TrialKey] = set()
+    seen: set[str] = set()
     out: list[dict[str, Any]] = []
     for f in files:
-        for rec in iter_records(f, validate=validate):
-            k = trial_key(rec)
+        for rec in iter_records(f):
+            k = record_identity(rec)
             if k not in seen:
                 seen.add(k)
                 out.append(rec)
     return out
 
 
-def done_keys(path: str | Path) -> set[TrialKey]:
-    """Keys of trials already in ``path`` (empty if it does not exist)."""
+def done_identities(path: str | Path) -> set[str]:
+    """Identities of the valid trials already in ``path`` (empty if it does not exist)."""
     path = Path(path)
-    return {trial_key(r) for r in iter_records(path)} if path.exists() else set()
+    return {record_identity(r) for r in iter_records(path)} if path.exists() else set()
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file, so a failure (a full disk) keeps the old file."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
 
 
 def _version(dist: str) -> str | None:

@@ -53,5 +53,12 @@ TRIAL_SCHEMA: dict[str, Any] = {
         "execution_duration_s": _NUM,
         "query_file": {"type": ["string", "null"]},
         "execute": {"type": "boolean"},
+        # identity and provenance (records written before them lack these fields)
+        "trial_id": {"type": "string", "pattern": "^[0-9a-f]{64}$"},
+        "trial_seed": {"type": "integer", "minimum": 0},
+        "query_hash": {"type": ["string", "null"]},
+        "code_commit": {"type": ["string", "null"]},
+        "code_dirty": {"type": ["boolean", "null"]},
+        "recording": {"type": ["string", "null"]},  # the MCAP file holding this trial
     },
 }

@@ -1,16 +1,8 @@
-"""Parametric angle-steel lattice tower: sections, geometry primitives, generator, regions, URDF export."""
+"""Parametric angle-steel lattice tower: sections, geometry primitives, config, parts, generator, regions, URDF."""
 
-from towerbench.tower.generator import (
-    BOLT_SPECS,
-    Bolt,
-    BoltSpec,
-    Member,
-    Plate,
-    Tower,
-    TowerConfig,
-    bolt_spec,
-    generate_tower,
-)
+from towerbench.tower.config import BOLT_SPECS, BoltSpec, TowerConfig, bolt_spec
+from towerbench.tower.generator import generate_tower
+from towerbench.tower.parts import Bolt, Member, Plate, Tower
 from towerbench.tower.primitives import KINDS, Box, Cylinder, Primitive
 from towerbench.tower.regions import (
     CLIP_RADIUS,

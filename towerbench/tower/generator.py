@@ -1,5 +1,8 @@
 """Parametric generator of the lower body of an angle-steel lattice tower.
 
+The parameters are :class:`~towerbench.tower.config.TowerConfig`, the parts it places are in
+:mod:`towerbench.tower.parts`, the leg and face frames in :mod:`towerbench.tower.frames`.
+
 Geometry conventions (all SI):
 
 * ``z`` is up, the tower axis is the world ``z`` axis, the leg heels at the foot are at
@@ -24,410 +27,19 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from towerbench.errors import ConfigError
-from towerbench.tower.primitives import (
-    Box,
-    Primitive,
-    Quat,
-    Vec3,
-    _tup,
-    box_from_corner,
-    cylinder_along,
-    frame_quat,
-)
+from towerbench.tower.config import BOLT_SPECS, TowerConfig, bolt_spec
+from towerbench.tower.frames import face_normal, in_face_dir, leg_axis, leg_dirs, unit
+from towerbench.tower.parts import Bolt, Member, Plate, Tower
+from towerbench.tower.primitives import _tup, box_from_corner
 from towerbench.tower.sections import AngleSection, section
 from towerbench.types import FloatArray
 
 logger = logging.getLogger(__name__)
-
-LEG_SIGNS = ((1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0))
-
-
-@dataclass(frozen=True)
-class BoltSpec:
-    """Hex bolt dimensions (m).
-
-    Attributes:
-        name: ``"M16"`` or ``"M20"``.
-        d: Shank diameter.
-        across_flats: Head and nut width across flats.
-        head_height: Head height.
-        nut_height: Nut height.
-        protrusion: Shank length past the nut.
-    """
-
-    name: str
-    d: float
-    across_flats: float
-    head_height: float
-    nut_height: float
-    protrusion: float
-
-    @property
-    def hex_radius(self) -> float:
-        """Circumscribed radius of the hex head/nut (used as the cylinder radius, conservative)."""
-        return self.across_flats / np.sqrt(3.0)
-
-
-BOLT_SPECS: dict[str, BoltSpec] = {
-    "M16": BoltSpec("M16", 0.016, 0.024, 0.010, 0.013, 0.015),
-    "M20": BoltSpec("M20", 0.020, 0.030, 0.0125, 0.016, 0.018),
-}
-
-
-def bolt_spec(name: str) -> BoltSpec:
-    """Look up a bolt size; raises :class:`ConfigError` for unknown sizes."""
-    try:
-        return BOLT_SPECS[name]
-    except KeyError:
-        raise ConfigError(f"unknown bolt size {name!r}; known: {', '.join(BOLT_SPECS)}") from None
-
-
-@dataclass(frozen=True)
-class TowerConfig:
-    """Parameters of the modelled tower section (SI units).
-
-    Attributes:
-        height: Height of the modelled section (m).
-        base_width: Distance between leg heels at the foot (m).
-        top_width: Distance between leg heels at ``height`` (m).
-        panel_heights: Heights of the panels from the foot up (must sum to ``height``).
-        bracing: Per panel, ``"X"`` (two crossing diagonals bolted at the crossing) or ``"K"`` (two
-            diagonals from the panel's lower leg nodes to the middle of the strut on top of the panel).
-        strut_levels: Panel-boundary indices (0 = foot, ``len(panel_heights)`` = top) with horizontal struts.
-        gusset_levels: Boundary indices where members connect through gusset plates (need a strut).
-        splice_heights: Heights ``z`` where the legs are spliced with outer cover plates.
-        leg_section: Leg angle section.
-        strut_section: Horizontal strut section.
-        diagonal_sections: Diagonal section per panel.
-        plate_thickness: Gusset plate thickness (m).
-        splice_plate_thickness: Splice cover plate thickness (m).
-        splice_plate_length: Splice cover plate length along the leg (m).
-        plate_edge: Edge distance of bolts in plates (m).
-        bolt_bracing: Bolt size for bracing connections.
-        bolt_leg: Bolt size for gusset-to-leg and splice connections.
-        bolts_per_end: Bolts at each end of a bracing member at a leg node.
-        bolt_pitch: Bolt pitch along members (m).
-        bolt_end_distance: Distance from the last bolt to the member end (m).
-        leg_gauge: Distance of the bracing bolt line from the leg heel (m).
-        gusset_bolt_clearance: Bracing bolts on a gusset lie this far beyond the leg flange tip (m).
-        node_eccentricity: Diagonal working points lie this far above/below the node along the leg (m).
-        k_eccentricity: K diagonals meet the strut this far either side of its middle (m).
-        top_strut_drop: The top strut sits this far below the top of the legs (m).
-        corner_clearance: Minimal clearance kept in a leg's corner between adjacent faces (m).
-    """
-
-    height: float = 12.0
-    base_width: float = 4.0
-    top_width: float = 2.4
-    panel_heights: tuple[float, ...] = (2.6, 2.4, 2.4, 2.3, 2.3)
-    bracing: tuple[str, ...] = ("X", "X", "X", "X", "K")
-    strut_levels: tuple[int, ...] = (1, 3, 5)
-    gusset_levels: tuple[int, ...] = (1,)
-    splice_heights: tuple[float, ...] = (3.25,)
-    leg_section: str = "L125x10"
-    strut_section: str = "L63x5"
-    diagonal_sections: tuple[str, ...] = ("L63x5", "L63x5", "L50x5", "L50x5", "L50x5")
-    plate_thickness: float = 0.008
-    splice_plate_thickness: float = 0.010
-    splice_plate_length: float = 0.5
-    plate_edge: float = 0.035
-    bolt_bracing: str = "M16"
-    bolt_leg: str = "M20"
-    bolts_per_end: int = 2
-    bolt_pitch: float = 0.05
-    bolt_end_distance: float = 0.03
-    leg_gauge: float = 0.078
-    gusset_bolt_clearance: float = 0.05
-    node_eccentricity: float = 0.10
-    k_eccentricity: float = 0.10
-    top_strut_drop: float = 0.07
-    corner_clearance: float = 0.003
-
-    def __post_init__(self) -> None:
-        # accept lists (e.g. from Hydra) but store tuples so the config is hashable and immutable
-        for name in (
-            "panel_heights",
-            "bracing",
-            "strut_levels",
-            "gusset_levels",
-            "splice_heights",
-            "diagonal_sections",
-        ):
-            object.__setattr__(self, name, tuple(getattr(self, name)))
-
-    def validate(self) -> None:
-        """Raise :class:`ConfigError` for inconsistent parameters."""
-        n = len(self.panel_heights)
-        if self.height <= 0 or self.base_width <= 0 or self.top_width <= 0:
-            raise ConfigError("height, base_width and top_width must be positive")
-        if n == 0 or any(h <= 0 for h in self.panel_heights):
-            raise ConfigError("panel_heights must be a non-empty list of positive heights")
-        if abs(sum(self.panel_heights) - self.height) > 1e-6:
-            raise ConfigError(f"panel_heights sum to {sum(self.panel_heights)}, height is {self.height}")
-        if len(self.bracing) != n or len(self.diagonal_sections) != n:
-            raise ConfigError("bracing and diagonal_sections need one entry per panel")
-        for p, pat in enumerate(self.bracing):
-            if pat not in ("X", "K"):
-                raise ConfigError(f"bracing pattern {pat!r} of panel {p} is not 'X' or 'K'")
-            if pat == "K" and p + 1 not in self.strut_levels:
-                raise ConfigError(f"K panel {p} needs a strut at level {p + 1}")
-        if any(k < 1 or k > n for k in self.strut_levels):
-            raise ConfigError("strut_levels must be in 1..len(panel_heights)")
-        if any(k not in self.strut_levels for k in self.gusset_levels):
-            raise ConfigError("every gusset level needs a strut")
-        if any(not 0.5 < z < self.height - 0.5 for z in self.splice_heights):
-            raise ConfigError("splice_heights must lie inside the section, 0.5 m from its ends")
-        if self.bolts_per_end < 1:
-            raise ConfigError("bolts_per_end must be >= 1")
-        for s in (self.leg_section, self.strut_section, *self.diagonal_sections):
-            section(s)
-        bolt_spec(self.bolt_bracing)
-        bolt_spec(self.bolt_leg)
-
-
-@dataclass(frozen=True)
-class Member:
-    """One angle-steel member.
-
-    Attributes:
-        id: Unique id, e.g. ``"leg0"``, ``"strut_f1_l3"``, ``"diag_f0_p2_r"``.
-        kind: ``"leg"``, ``"strut"`` or ``"brace"``.
-        section: Section designation.
-        start: Start of the heel line.
-        end: End of the heel line.
-        flange_dirs: Unit directions of the two flanges from the heel (perpendicular to each other and to
-            the axis); flange 0's thickness grows along flange 1's direction and vice versa.
-        trims: How much shorter flange 1 is at the start and at the end (cut outstanding leg).
-        face: Face index for bracing, -1 for legs.
-        leg: Leg index for legs, -1 for bracing.
-    """
-
-    id: str
-    kind: str
-    section: str
-    start: Vec3
-    end: Vec3
-    flange_dirs: tuple[Vec3, Vec3]
-    trims: tuple[float, float] = (0.0, 0.0)
-    face: int = -1
-    leg: int = -1
-
-    @property
-    def length(self) -> float:
-        """Length of the heel line (m)."""
-        return float(np.linalg.norm(np.subtract(self.end, self.start)))
-
-    @property
-    def axis(self) -> FloatArray:
-        """Unit vector from start to end."""
-        d = np.subtract(self.end, self.start)
-        return d / np.linalg.norm(d)
-
-    def primitives(self, clip: tuple[float, float] | None = None) -> list[Box]:
-        """The two flange boxes, optionally clipped to the axial interval ``clip`` (m from start)."""
-        sec = section(self.section)
-        a = self.axis
-        w0, w1 = (np.asarray(w) for w in self.flange_dirs)
-        s0 = np.asarray(self.start)
-        lo, hi = (0.0, self.length) if clip is None else clip
-        out: list[Box] = []
-        spans = [(0.0, self.length), (self.trims[0], self.length - self.trims[1])]
-        for k, ((a0, a1), (u, v)) in enumerate(zip(spans, ((w0, w1), (w1, w0)), strict=True)):
-            b0, b1 = max(a0, lo), min(a1, hi)
-            if b1 - b0 <= 1e-9:
-                continue
-            out.append(
-                box_from_corner(
-                    f"{self.id}/flange{k}",
-                    self.kind,
-                    self.id,
-                    s0 + b0 * a,
-                    (u, v, a),
-                    (sec.b, sec.t, b1 - b0),
-                )
-            )
-        return out
-
-
-@dataclass(frozen=True)
-class Plate:
-    """A steel plate (gusset, splice cover or filler), a thin box.
-
-    Attributes:
-        id: Unique id.
-        role: ``"gusset"``, ``"cover"`` or ``"filler"``.
-        box: Geometry (``kind == "plate"``).
-        members: Ids of the members it connects.
-        leg: Leg index it is attached to (-1 for fillers).
-    """
-
-    id: str
-    role: str
-    box: Box
-    members: tuple[str, ...]
-    leg: int = -1
-
-
-@dataclass(frozen=True)
-class Bolt:
-    """A hex bolt with nut.
-
-    Attributes:
-        id: Unique id.
-        size: ``"M16"`` / ``"M20"``.
-        origin: Reference point on the bolt axis (m).
-        axis: Unit vector from head to nut.
-        grip: ``(d_min, d_max)``: positions along ``axis`` from ``origin`` of the clamped stack's faces.
-        members: Ids of the members it passes through.
-        plates: Ids of the plates it passes through.
-    """
-
-    id: str
-    size: str
-    origin: Vec3
-    axis: Vec3
-    grip: tuple[float, float]
-    members: tuple[str, ...]
-    plates: tuple[str, ...] = ()
-
-    def primitives(self) -> list[Primitive]:
-        """Head, shank and nut cylinders (hex head/nut as circumscribed cylinders)."""
-        spec = BOLT_SPECS[self.size]
-        o, ax = np.asarray(self.origin), np.asarray(self.axis)
-        d0, d1 = self.grip
-        shank_len = d1 - d0 + spec.nut_height + spec.protrusion
-        return [
-            cylinder_along(
-                f"{self.id}/head",
-                "bolt_head",
-                self.id,
-                o + (d0 - spec.head_height) * ax,
-                ax,
-                spec.head_height,
-                spec.hex_radius,
-            ),
-            cylinder_along(f"{self.id}/shank", "bolt_shank", self.id, o + d0 * ax, ax, shank_len, spec.d / 2),
-            cylinder_along(
-                f"{self.id}/nut", "nut", self.id, o + d1 * ax, ax, spec.nut_height, spec.hex_radius
-            ),
-        ]
-
-
-@dataclass
-class Tower:
-    """A generated tower: members, plates and bolts.
-
-    Attributes:
-        config: The config it was generated from.
-        members: Angle-steel members.
-        plates: Gusset, cover and filler plates.
-        bolts: Bolts.
-        levels: Heights ``z`` of the panel boundaries.
-    """
-
-    config: TowerConfig
-    members: list[Member]
-    plates: list[Plate]
-    bolts: list[Bolt]
-    levels: tuple[float, ...]
-    _index: dict[str, Member] = field(default_factory=dict, repr=False)
-
-    def member(self, member_id: str) -> Member:
-        """Member by id (``KeyError`` if absent)."""
-        if not self._index:
-            self._index.update({m.id: m for m in self.members})
-        return self._index[member_id]
-
-    def primitives(self) -> list[Primitive]:
-        """All primitives: member flanges, then plates, then bolts (deterministic order)."""
-        out: list[Primitive] = []
-        for m in self.members:
-            out.extend(m.primitives())
-        out.extend(p.box for p in self.plates)
-        for b in self.bolts:
-            out.extend(b.primitives())
-        return out
-
-    def leg_axis(self, leg: int) -> tuple[FloatArray, FloatArray]:
-        """Foot point and unit upward direction of leg ``leg``'s heel line."""
-        return _leg_axis(self.config, leg)
-
-    @property
-    def leg_length(self) -> float:
-        """Arc length of a leg's heel line from foot to top (m)."""
-        foot, d = self.leg_axis(0)
-        return self.config.height / float(d[2])
-
-    def leg_frame(self, leg: int, s: float) -> tuple[FloatArray, Quat]:
-        """Frame on leg ``leg`` at arc length ``s`` from its foot.
-
-        Origin on the heel line, z along the leg (upward), x towards the tower interior (the horizontal
-        corner bisector projected perpendicular to the leg), y = z x x.
-
-        Raises:
-            ConfigError: For a leg index outside 0..3 or ``s`` outside the leg.
-        """
-        if leg not in range(4):
-            raise ConfigError(f"leg must be 0..3, got {leg}")
-        if not 0.0 <= s <= self.leg_length:
-            raise ConfigError(f"s={s} outside leg length {self.leg_length:.3f}")
-        foot, z = self.leg_axis(leg)
-        x, y, _, _ = _leg_dirs(self.config, leg)
-        return foot + s * z, frame_quat(x, y, z)
-
-
-# --------------------------------------------------------------------------- geometry helpers
-
-
-def _half_width(cfg: TowerConfig, z: float) -> float:
-    return 0.5 * cfg.base_width + 0.5 * (cfg.top_width - cfg.base_width) * z / cfg.height
-
-
-def _corner(cfg: TowerConfig, leg: int, z: float) -> FloatArray:
-    sx, sy = LEG_SIGNS[leg]
-    h = _half_width(cfg, z)
-    return np.array([sx * h, sy * h, z])
-
-
-def _leg_axis(cfg: TowerConfig, leg: int) -> tuple[FloatArray, FloatArray]:
-    foot = _corner(cfg, leg, 0.0)
-    d = _corner(cfg, leg, cfg.height) - foot
-    return foot, d / np.linalg.norm(d)
-
-
-def _unit(v: FloatArray) -> FloatArray:
-    return v / np.linalg.norm(v)
-
-
-def _leg_dirs(cfg: TowerConfig, leg: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Inward frame x, y and the two flange directions of a leg."""
-    _, z = _leg_axis(cfg, leg)
-    sx, sy = LEG_SIGNS[leg]
-    x = np.array([-sx, -sy, 0.0])
-    x = _unit(x - np.dot(x, z) * z)
-    y = np.cross(z, x)
-    return x, y, _unit(x + y), _unit(x - y)
-
-
-def _face_normal(cfg: TowerConfig, face: int) -> FloatArray:
-    """Inward unit normal of face ``face`` (plane through the heel lines of legs face, face+1)."""
-    a, b = face, (face + 1) % 4
-    foot_a, d = _leg_axis(cfg, a)
-    n = _unit(np.cross(_corner(cfg, b, 0.0) - foot_a, d))
-    return n if np.dot(n, -foot_a) > 0 else -n
-
-
-def _in_face_dir(cfg: TowerConfig, leg: int, face: int) -> FloatArray:
-    """Unit vector in face ``face``, perpendicular to leg ``leg``, pointing to the face's other leg."""
-    other = face if leg == (face + 1) % 4 else (face + 1) % 4
-    _, d = _leg_axis(cfg, leg)
-    m = _unit(np.cross(_face_normal(cfg, face), d))
-    return m if np.dot(m, _corner(cfg, other, 0.0) - _corner(cfg, leg, 0.0)) > 0 else -m
 
 
 class _Builder:
@@ -440,9 +52,9 @@ class _Builder:
         self.plates: list[Plate] = []
         self.bolts: list[Bolt] = []
         self.levels = tuple(float(z) for z in np.concatenate([[0.0], np.cumsum(cfg.panel_heights)]))
-        _, d = _leg_axis(cfg, 0)
+        _, d = leg_axis(cfg, 0)
         self.dz = float(d[2])  # z per unit arc length (same for all legs)
-        self.normals = [_face_normal(cfg, f) for f in range(4)]
+        self.normals = [face_normal(cfg, f) for f in range(4)]
         # bolts attached to a gusset, keyed by (leg, face, level), filled while bracing is built
         self.gusset_bolts: dict[tuple[int, int, int], list[int]] = {}
 
@@ -451,18 +63,18 @@ class _Builder:
         return self.levels[level] / self.dz
 
     def heel(self, leg: int, s: float) -> FloatArray:
-        foot, d = _leg_axis(self.cfg, leg)
+        foot, d = leg_axis(self.cfg, leg)
         return foot + s * d
 
     def face_point(self, leg: int, face: int, s: float, u: float) -> FloatArray:
-        return self.heel(leg, s) + u * _in_face_dir(self.cfg, leg, face)
+        return self.heel(leg, s) + u * in_face_dir(self.cfg, leg, face)
 
     def corner_coords(self, leg: int, face: int, p: FloatArray) -> tuple[float, float]:
         """(u, depth) of ``p`` in the corner of ``leg`` seen from ``face``."""
-        foot, d = _leg_axis(self.cfg, leg)
+        foot, d = leg_axis(self.cfg, leg)
         v = p - foot
         v = v - np.dot(v, d) * d
-        return float(np.dot(v, _in_face_dir(self.cfg, leg, face))), float(np.dot(v, self.normals[face]))
+        return float(np.dot(v, in_face_dir(self.cfg, leg, face))), float(np.dot(v, self.normals[face]))
 
     # ---- records
     def add_bolt(
@@ -479,7 +91,7 @@ class _Builder:
                 f"bolt{len(self.bolts):04d}",
                 size,
                 _tup(origin),
-                _tup(_unit(axis)),
+                _tup(unit(axis)),
                 (float(grip[0]), float(grip[1])),
                 tuple(members),
                 tuple(plates),
@@ -550,7 +162,7 @@ def _brace(
     s_cuts = []
     for end, sign in ((ea, 1.0), (eb, -1.0)):
         if end.leg >= 0 and end.gusset and inside:
-            c = float(np.dot(sign * aw, _in_face_dir(cfg, end.leg, face)))
+            c = float(np.dot(sign * aw, in_face_dir(cfg, end.leg, face)))
             first = (b.leg_sec.b + cfg.gusset_bolt_clearance - cfg.leg_gauge) / c
             s_bolts = [first + j * cfg.bolt_pitch for j in range(cfg.bolts_per_end)]
         elif end.leg >= 0:
@@ -563,10 +175,10 @@ def _brace(
     layer = 1.0 if inside else -1.0
     ca = wa + ea.depth * n
     cb = wb + eb.depth * n
-    a = _unit(cb - ca)
+    a = unit(cb - ca)
     nu = layer * n
-    nu = _unit(nu - np.dot(nu, a) * a)
-    tau = _unit(np.cross(nu, a))
+    nu = unit(nu - np.dot(nu, a) * a)
+    tau = unit(np.cross(nu, a))
     if (tau[2] > 0) != heel_up:
         tau = -tau
     g = sec.gauge
@@ -600,7 +212,7 @@ def _brace(
                     _leg_id_at(
                         b,
                         end_.leg,
-                        float(np.dot(o - _leg_axis(cfg, end_.leg)[0], _leg_axis(cfg, end_.leg)[1])),
+                        float(np.dot(o - leg_axis(cfg, end_.leg)[0], leg_axis(cfg, end_.leg)[1])),
                     ),
                 )
             )
@@ -639,7 +251,7 @@ def _filler(
     size: float = 0.07,
 ) -> None:
     n = b.normals[face]
-    a = _unit(along - np.dot(along, n) * n)
+    a = unit(along - np.dot(along, n) * n)
     t = np.cross(n, a)
     corner = origin - 0.5 * size * a - 0.5 * size * t
     box = box_from_corner(pid, "plate", pid, corner, (a, t, n), (size, size, thickness))
@@ -651,7 +263,7 @@ def _build_legs(b: _Builder) -> None:
     length = cfg.height / b.dz
     cuts = [0.0] + [z / b.dz for z in sorted(cfg.splice_heights)] + [length]
     for leg in range(4):
-        _, _, fa, fb = _leg_dirs(cfg, leg)
+        _, _, fa, fb = leg_dirs(cfg, leg)
         for k in range(len(cuts) - 1):
             mid = f"leg{leg}" if len(cuts) == 2 else f"leg{leg}_{k}"
             b.members.append(
@@ -679,8 +291,8 @@ def _build_splices(b: _Builder) -> None:
     for j, z in enumerate(sorted(cfg.splice_heights)):
         s = z / b.dz
         for leg in range(4):
-            _, d = _leg_axis(cfg, leg)
-            _, _, fa, fb = _leg_dirs(cfg, leg)
+            _, d = leg_axis(cfg, leg)
+            _, _, fa, fb = leg_dirs(cfg, leg)
             below, above = f"leg{leg}_{j}", f"leg{leg}_{j + 1}"
             for w, other in ((fa, fb), (fb, fa)):
                 pid = f"cover_l{leg}_s{j}_{'a' if w is fa else 'b'}"
@@ -796,8 +408,8 @@ def _build_gussets(b: _Builder) -> None:
     lsec = b.leg_sec
     for (leg, face, level), idxs in sorted(b.gusset_bolts.items()):
         s_node = b.s_of(level)
-        m = _in_face_dir(cfg, leg, face)
-        _, d = _leg_axis(cfg, leg)
+        m = in_face_dir(cfg, leg, face)
+        _, d = leg_axis(cfg, leg)
         n = b.normals[face]
         heel = b.heel(leg, s_node)
         pid = f"gusset_l{leg}_f{face}_k{level}"

@@ -19,7 +19,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from towerbench.errors import UnknownRegionError
-from towerbench.tower.generator import Tower, TowerConfig, generate_tower
+from towerbench.tower.config import TowerConfig
+from towerbench.tower.generator import generate_tower
+from towerbench.tower.parts import Tower
 from towerbench.tower.primitives import Primitive
 from towerbench.types import FloatArray
 

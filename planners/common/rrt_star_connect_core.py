@@ -1,6 +1,7 @@
 """Bidirectional RRT* Connect core with the BBI-RRT* Connect switches (seed paper §3.2–3.5, Alg. 1).
 
-One core, three switches, three registered planners (see :mod:`towerbench.planners.bbirrt`):
+One core, three switches, three registered planners (see :mod:`towerbench.planners.bbirrt`; the
+learned sampler, :mod:`towerbench.planners.learned`, and Informed RRT* reuse it too):
 
 * ``bas``: bidirectional beetle antennae search (:mod:`~towerbench.planners.common.bas`) supplies the
   sampling candidates in the early phase;
@@ -47,12 +48,16 @@ Choices where the seed is silent or ambiguous (documented here, tested in tests/
 * Auto parameters (``null`` in the configs): ``step_size`` = 5 % of the bounds' diagonal,
   ``L_step`` = ``step_size``, ``rewire_radius`` = 2·``step_size``, ``gamma`` = the RRT* constant
   2(1 + 1/d)^(1/d)(μ(bounds)/ζ_d)^(1/d).
+
+Stopping: every loop polls the :class:`~towerbench.planner.Deadline` — the iteration loop, Connect's
+greedy steps, choose-parent and rewiring, the beetle's direction redraws and the informed sampler's
+rejection loop — and an extension that would not move (a step below the floating-point resolution of
+the state) adds nothing, so Connect cannot spin in place.
 """
 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from typing import Any, ClassVar
 
@@ -63,11 +68,21 @@ from towerbench.planners.common.informed import InformedSampler, prunable, unit_
 from towerbench.planners.common.paths import join_trees, path_length
 from towerbench.planners.common.tree import Tree
 
-from towerbench.planner import Budget, Planner, PlanResult, Status
+from towerbench.planner import Deadline, Param, Planner, PlanResult, Status
 from towerbench.problem_api import ProblemAPI
 from towerbench.types import FloatArray, ProgressCallback, State
 
 _EPS = 1e-12
+
+#: Specs shared by the RRT* planners (this core, Informed RRT*).
+ITER_MAX = Param(int, low=1, nullable=True, doc="cap on all iterations; null = none")
+STEP_SIZE = Param(
+    float, low=0.0, low_inclusive=False, nullable=True, doc="steering step; null = 5 % of the bounds' diagonal"
+)
+GOAL_BIAS = Param(float, low=0.0, high=1.0, doc="probability of sampling the other root / the goal")
+REWIRE_RADIUS = Param(float, low=0.0, nullable=True, doc="cap of the choose-parent/rewire radius; null = 2·step")
+GAMMA = Param(float, low=0.0, low_inclusive=False, nullable=True, doc="RRT* radius constant; null = the RRT* bound")
+PRUNE_THRESHOLD = Param(float, low=0.0, high=1.0, doc="relative cost drop that triggers pruning")
 
 
 def auto_step(problem: ProblemAPI, step_size: float | None) -> float:
@@ -86,11 +101,14 @@ def auto_gamma(problem: ProblemAPI, gamma: float | None) -> float:
     return 2.0 * (1.0 + 1.0 / d) ** (1.0 / d) * (vol / unit_ball_volume(d)) ** (1.0 / d)
 
 
-def make_ops(problem: ProblemAPI, params: dict[str, Any], kinematics: bool) -> RRTStarOps:
+def make_ops(
+    problem: ProblemAPI, params: dict[str, Any], kinematics: bool, deadline: Deadline | None = None
+) -> RRTStarOps:
     """The RRT* operations for a planner's ``step_size`` / ``rewire_radius`` / ``gamma`` parameters."""
     step = auto_step(problem, params["step_size"])
     radius_cap = 2.0 * step if params["rewire_radius"] is None else float(params["rewire_radius"])
-    return RRTStarOps(problem, step, radius_cap, auto_gamma(problem, params["gamma"]), kinematics=kinematics)
+    gamma = auto_gamma(problem, params["gamma"])
+    return RRTStarOps(problem, step, radius_cap, gamma, kinematics=kinematics, deadline=deadline)
 
 
 class RRTStarOps:
@@ -103,12 +121,20 @@ class RRTStarOps:
         gamma: RRT* radius constant.
         kinematics: Cache ``q`` and ``C(q)`` per node (needed by the multi-constraint objective);
             a state without IK is then rejected.
+        deadline: Polled by the choose-parent, rewire and Connect loops (``None``: never expires).
     """
 
     def __init__(
-        self, problem: ProblemAPI, step: float, radius_cap: float, gamma: float, kinematics: bool
+        self,
+        problem: ProblemAPI,
+        step: float,
+        radius_cap: float,
+        gamma: float,
+        kinematics: bool,
+        deadline: Deadline | None = None,
     ) -> None:
         self.problem = problem
+        self.deadline = deadline
         self.step = float(step)
         self.radius_cap = float(radius_cap)
         self.gamma = float(gamma)
@@ -131,6 +157,10 @@ class RRTStarOps:
             return None
         return np.asarray(q, dtype=float), float(self.problem.manipulability(q))
 
+    def expired(self) -> bool:
+        """Whether the search's deadline has passed."""
+        return self.deadline is not None and self.deadline.expired()
+
     def extend(self, tree: Tree, i_from: int, x_target: State) -> tuple[int, bool]:
         """Steer from node ``i_from`` toward ``x_target`` and insert the new node RRT*-style.
 
@@ -145,6 +175,8 @@ class RRTStarOps:
             return -1, True
         reached = d <= self.step
         x_new = np.array(x_target, dtype=float) if reached else x_from + diff * (self.step / d)
+        if not reached and np.array_equal(x_new, x_from):
+            return -1, False  # the step is below the state's floating-point resolution: no progress
         kin = self.kin(x_new)
         if kin is None:
             return -1, False
@@ -160,8 +192,8 @@ class RRTStarOps:
         best_parent = int(i_from)
         best_cost = float(tree.cost[i_from]) + min(d, self.step)
         for k in np.argsort(costs, kind="stable"):
-            if costs[k] >= best_cost - _EPS:
-                break
+            if costs[k] >= best_cost - _EPS or self.expired():
+                break  # (at the deadline the steering parent, already checked, stays)
             j = int(near[k])
             if j != i_from and self.problem.is_motion_valid(tree.x[j], x_new):
                 best_parent, best_cost = j, float(costs[k])
@@ -174,6 +206,8 @@ class RRTStarOps:
             cand_d = dists[better]
             ok = self.problem.is_motion_valid_batch(np.repeat(x_new[None], len(cand), axis=0), tree.x[cand])
             for j, dj, valid in zip(cand, cand_d, ok, strict=True):
+                if self.expired():
+                    break  # skipping rewires leaves a consistent (if less improved) tree
                 new_cost = best_cost + float(dj)
                 if valid and new_cost < tree.cost[j] - _EPS:  # an earlier rewire may have lowered it
                     tree.rewire(int(j), new, new_cost)
@@ -184,10 +218,12 @@ class RRTStarOps:
         """Greedy RRT-Connect extension of ``tree`` toward ``x_target``.
 
         Returns:
-            The index of the node at ``x_target`` when reached, else -1.
+            The index of the node at ``x_target`` when reached, else -1 (also at the deadline).
         """
         i = tree.nearest(x_target)
         while True:
+            if self.expired():
+                return -1
             new, reached = self.extend(tree, i, x_target)
             if new < 0:
                 return i if reached else -1
@@ -201,6 +237,30 @@ class RRTStarConnectCore(Planner):
 
     Not registered itself; :mod:`towerbench.planners.bbirrt` registers the three configurations.
     """
+
+    params_spec: ClassVar[dict[str, Param]] = {
+        "iter_max": ITER_MAX,
+        "refine_iterations": Param(
+            int, low=0, nullable=True, doc="iterations after the first connection; null = only iter_max/Budget"
+        ),
+        "step_size": STEP_SIZE,
+        "L_step": Param(float, low=0.0, low_inclusive=False, nullable=True, doc="initial BAS step; null = step_size"),
+        "eta": Param(float, low=0.0, doc="BAS attenuation coefficient η"),
+        "d0": Param(float, low=0.0, low_inclusive=False, nullable=True, doc="initial antenna spacing; null = L_step"),
+        "alpha": Param(float, low=0.0, high=1.0, doc="weight α of smoothness vs. operability in O"),
+        "goal_bias": GOAL_BIAS,
+        "bas_phase_iterations": Param(int, low=0, doc="iterations of the BAS-guided phase"),
+        "bas_max_redraws": Param(int, low=0, doc="BAS direction redraws after an invalid move"),
+        "rewire_radius": REWIRE_RADIUS,
+        "gamma": GAMMA,
+        "objective_k": Param(int, low=0, doc="objective over the k nearest nodes (0 = all nodes)"),
+        "objective_fallback": Param(bool, doc="extend from the nearest node when the objective's node is blocked"),
+        "prune_threshold": PRUNE_THRESHOLD,
+        "max_probes": Param(int, low=0, doc="cap on recorded BAS probe points"),
+        "bas": Param(bool, doc="switch: beetle antennae search in the early phase"),
+        "multi_constraint": Param(bool, doc="switch: node selection by the multi-constraint objective"),
+        "informed": Param(bool, doc="switch: informed sampling and pruning after the first solution"),
+    }
 
     defaults: ClassVar[dict[str, Any]] = {
         # the paper gives no iter_max; the search runs until the first connection (or the Budget), then
@@ -228,7 +288,9 @@ class RRTStarConnectCore(Planner):
     spaces: ClassVar[tuple[str, ...]] = ("task", "joint")
     name: ClassVar[str] = "rrt_star_connect_core"
 
-    def _free_sampler(self, problem: ProblemAPI) -> Callable[[np.random.Generator], State]:
+    def _free_sampler(
+        self, problem: ProblemAPI, deadline: Deadline
+    ) -> Callable[[np.random.Generator], State]:
         """The sampling hook: draws the samples that are neither goal-biased nor informed.
 
         The default is uniform over the bounds. Subclasses override it to change only the sampling
@@ -237,10 +299,12 @@ class RRTStarConnectCore(Planner):
 
         Args:
             problem: The planning problem of this search (called once per :meth:`_solve`).
+            deadline: The search's deadline; a sampler with a loop of its own (rejection) polls it.
 
         Returns:
             A function of the search's random generator returning one state.
         """
+        del deadline  # one draw, no loop
         lower = np.asarray(problem.lower, dtype=float)
         upper = np.asarray(problem.upper, dtype=float)
         return lambda rng: rng.uniform(lower, upper)
@@ -248,19 +312,19 @@ class RRTStarConnectCore(Planner):
     def _solve(
         self,
         problem: ProblemAPI,
-        budget: Budget,
+        deadline: Deadline,
         rng: np.random.Generator,
         progress: ProgressCallback | None,
     ) -> PlanResult:
         p = self.params
-        t0 = time.perf_counter()
+        budget = deadline.budget
         checks0 = (problem.n_config_checks, problem.n_motion_checks)
         start = np.asarray(problem.start, dtype=float)
         goal = np.asarray(problem.goal, dtype=float)
         lower = np.asarray(problem.lower, dtype=float)
         upper = np.asarray(problem.upper, dtype=float)
         use_bas, use_obj, use_inf = bool(p["bas"]), bool(p["multi_constraint"]), bool(p["informed"])
-        ops = make_ops(problem, p, kinematics=use_obj)
+        ops = make_ops(problem, p, kinematics=use_obj, deadline=deadline)
         step = ops.step
         l_step = step if p["L_step"] is None else float(p["L_step"])
 
@@ -279,7 +343,7 @@ class RRTStarConnectCore(Planner):
                 beetles.append(
                     Beetle(x0, tgt, l_step, p["eta"], p["d0"], lower, upper, p["bas_max_redraws"])
                 )
-        sampler = InformedSampler(start, goal, lower, upper)
+        sampler = InformedSampler(start, goal, lower, upper, deadline=deadline)
         c_max = float(problem.manipulability_max) if use_obj else 1.0
         k_obj = int(p["objective_k"])
         fallback = bool(p["objective_fallback"])
@@ -287,7 +351,7 @@ class RRTStarConnectCore(Planner):
         bas_iters = int(p["bas_phase_iterations"])
         max_probes = int(p["max_probes"])
         probes: list[FloatArray] = []
-        free_sample = self._free_sampler(problem)
+        free_sample = self._free_sampler(problem, deadline)
 
         max_iter = budget.iteration_cap(p["iter_max"])
         refine = None if p["refine_iterations"] is None else int(p["refine_iterations"])
@@ -329,7 +393,7 @@ class RRTStarConnectCore(Planner):
                 break
             if refine is not None and solved_at is not None and it - solved_at >= refine:
                 break
-            if time.perf_counter() - t0 >= budget.time_limit:
+            if deadline.expired():
                 break
             it += 1
             tree_a, tree_b = trees[a], trees[1 - a]
@@ -342,7 +406,7 @@ class RRTStarConnectCore(Planner):
             elif use_bas and not solved and it <= bas_iters:
                 beetle = beetles[a]
                 rec = probes if len(probes) < max_probes else None
-                beetle.update(rng, problem.is_valid, rec)
+                beetle.update(rng, problem.is_valid, rec, deadline=deadline)
                 new = expand(tree_a, beetle.x_best.copy())
                 if new < 0:  # collision (or nothing to add): discard and resample
                     new = expand(tree_a, uniform(other_root))
@@ -363,7 +427,7 @@ class RRTStarConnectCore(Planner):
                 if total[k] < best_cost - _EPS:
                     best_cost = float(total[k])
                     best_pair = (int(ps[k]), int(pg[k]))
-                    elapsed = time.perf_counter() - t0
+                    elapsed = deadline.elapsed()
                     if first_time is None:
                         first_time = elapsed
                         solved_at = it

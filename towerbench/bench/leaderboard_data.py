@@ -1,0 +1,155 @@
+"""The leaderboard's input: trial records read, validated and deduplicated, grouped into rows.
+
+Every ``results.jsonl`` under the results directory is read in sorted path order; a line that is not a
+valid trial (:func:`towerbench.bench.results.parse_line`) is skipped with a warning and counted. Trials
+are deduplicated by their identity (the record's ``trial_id``, or
+:func:`towerbench.bench.results.trial_identity` of its fields for records written before identities
+existed): the same trial read twice counts once, the last occurrence in sorted path order winning, while
+trials that differ in anything that changes the outcome (a planner parameter, the budget, the code) are
+all kept and land in different rows (:mod:`towerbench.bench.variants`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+from collections import defaultdict
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from towerbench.bench import paper, results
+from towerbench.bench.variants import Variant, config_sort_key, variant_of
+from towerbench.errors import ConfigError
+
+log = logging.getLogger(__name__)
+
+RESULTS_NAME = results.RESULTS_NAME
+SPACE_ORDER = ("task", "joint")
+
+Record = dict[str, Any]
+#: ``{variant: [records]}`` of one table, in leaderboard order.
+Groups = dict[Variant, list[Record]]
+
+
+@dataclass
+class LoadedResults:
+    """Deduplicated trial records and where they came from.
+
+    Attributes:
+        records: Valid, deduplicated records in leaderboard order (:func:`record_sort_key`).
+        files: The ``results.jsonl`` files read, relative to the results directory, sorted.
+        digest: SHA-256 over the files' relative paths and bytes (the inputs' fingerprint).
+        n_lines: Non-blank lines read.
+        n_invalid: Lines skipped (not JSON or not schema-valid).
+        n_duplicates: Valid records dropped as duplicates (same trial identity) of a later one.
+    """
+
+    records: list[Record]
+    files: list[str] = field(default_factory=list)
+    digest: str = ""
+    n_lines: int = 0
+    n_invalid: int = 0
+    n_duplicates: int = 0
+
+
+def trial_id(record: Record) -> str:
+    """The identity a record is deduplicated by: its ``trial_id``, else one computed from its fields."""
+    return results.record_identity(record)
+
+
+def space_rank(space: str) -> tuple[int, str]:
+    """Sort key of a planning space: task, joint, then others by name."""
+    return (SPACE_ORDER.index(space) if space in SPACE_ORDER else len(SPACE_ORDER), space)
+
+
+def variant_sort_key(variant: Variant) -> tuple[Any, ...]:
+    """Row order: :data:`~towerbench.bench.paper.PLANNER_ORDER`, space, then configuration."""
+    return (paper.planner_sort_key(variant.planner), space_rank(variant.space), config_sort_key(variant))
+
+
+def record_sort_key(record: Record) -> tuple[Any, ...]:
+    """Order of the loaded records: query file, row, region, then query, run, seed (identity breaks ties)."""
+    v = variant_of(record)
+    return (
+        record.get("query_file") or "",
+        paper.planner_sort_key(v.planner),
+        record["region"],
+        space_rank(v.space),
+        config_sort_key(v),
+        record["query"],
+        record["run"],
+        record["seed"],
+        trial_id(record),
+    )
+
+
+def load_results(results_dir: str | Path) -> LoadedResults:
+    """Read, validate and deduplicate every ``results.jsonl`` under ``results_dir``.
+
+    Raises:
+        ConfigError: The directory does not exist or holds no valid record.
+    """
+    root = Path(results_dir)
+    if not root.is_dir():
+        raise ConfigError(f"results directory {str(root)!r} does not exist")
+    paths = sorted(root.rglob(RESULTS_NAME), key=lambda p: p.relative_to(root).as_posix())
+    digest = hashlib.sha256()
+    by_id: dict[str, Record] = {}
+    out = LoadedResults(records=[])
+    n_valid = 0
+    for path in paths:
+        rel = path.relative_to(root).as_posix()
+        data = path.read_bytes()
+        digest.update(rel.encode() + b"\0" + data + b"\0")
+        out.files.append(rel)
+        for lineno, line in enumerate(data.decode("utf-8", errors="replace").splitlines(), 1):
+            if not line.strip():
+                continue
+            out.n_lines += 1
+            try:
+                rec = results.parse_line(line)
+            except results.ResultsError as err:  # e.g. the torn last line of a killed run
+                log.warning("%s:%d: not a valid trial record (%s); skipped", rel, lineno, err)
+                out.n_invalid += 1
+                continue
+            n_valid += 1
+            by_id[trial_id(rec)] = rec  # the later file (and line) wins
+    out.n_duplicates = n_valid - len(by_id)
+    out.records = sorted(by_id.values(), key=record_sort_key)
+    out.digest = digest.hexdigest()
+    if not out.records:
+        raise ConfigError(f"no valid trial records in any {RESULTS_NAME} under {str(root)!r}")
+    return out
+
+
+def _sorted_groups(groups: Groups) -> Groups:
+    return dict(sorted(groups.items(), key=lambda kv: variant_sort_key(kv[0])))
+
+
+def group_trials(records: Iterable[Record]) -> dict[int, Groups]:
+    """Records of the regions' frozen query sets as ``{region: {variant: [records]}}``, in leaderboard order.
+
+    Runs on other query files (e.g. the named Tests A/B) are left out.
+    """
+    groups: dict[int, Groups] = defaultdict(dict)
+    for rec in records:
+        if rec.get("query_file") is not None:
+            continue
+        groups[int(rec["region"])].setdefault(variant_of(rec), []).append(rec)
+    return {r: _sorted_groups(g) for r, g in sorted(groups.items())}
+
+
+def group_named(records: Iterable[Record], query_file: str) -> dict[str, Groups]:
+    """Records of one query file's runs as ``{query name: {variant: [records]}}``, queries by name."""
+    groups: dict[str, Groups] = defaultdict(dict)
+    for rec in records:
+        if rec.get("query_file") == query_file:
+            groups[rec.get("query_name", str(rec["query"]))].setdefault(variant_of(rec), []).append(rec)
+    return {q: _sorted_groups(g) for q, g in sorted(groups.items())}
+
+
+def successful_costs(trials: Iterable[Record]) -> list[float]:
+    """Tool-tip path costs (cm) of the successful trials that have one."""
+    return [t["cost_cm"] for t in trials if t["success"] and t["cost_cm"] is not None]

@@ -1,0 +1,175 @@
+"""Where a job's problems come from: the :class:`ProblemSource` protocol and the tower world's source.
+
+A job asks one source for its problems by query index. The source is chosen by name through the
+``towerbench.problems`` entry-point group (``problem_factory: tower`` in ``conf/run.yaml``), so a config file
+can only select a problem source that an installed distribution registered — never import an arbitrary
+callable. Python callers (tests, notebooks) may hand :class:`~towerbench.bench.runner.TrialRunner` a factory
+directly.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Callable
+from importlib import metadata
+from typing import Any, Protocol
+
+import numpy as np
+
+from towerbench.bench.config import NAMED_QUERIES, RunSpec
+from towerbench.errors import ConfigError, PlannerLoadError
+from towerbench.problem_api import ProblemAPI
+
+#: Entry-point group of problem sources (``name = module:factory``; a factory takes a RunSpec).
+PROBLEMS_GROUP = "towerbench.problems"
+#: Record fields a source's metrics provide.
+METRIC_FIELDS = (
+    "cost_cm",
+    "joint_length_rad",
+    "smoothness",
+    "min_manipulability",
+    "mean_manipulability",
+    "min_clearance_m",
+    "joint_path",
+    "ee_path",
+)
+#: Record fields of the simulated execution (``None`` when the trial was not executed).
+EXECUTION_FIELDS = ("executed", "execution_reason", "execution_min_manipulability", "execution_duration_s")
+
+
+class ProblemSource(Protocol):
+    """Problems of one job, by query index (owns the world; closed at the end of the job).
+
+    Optional methods a source may add: ``query_hash(query) -> str`` (content hash that enters the trial
+    identity; the query name is used otherwise), ``warm_up()`` (untimed preparation before the first trial)
+    and ``execute(problem, path) -> dict`` (the :data:`EXECUTION_FIELDS`).
+    """
+
+    region: int
+
+    def query_names(self) -> list[str]:
+        """Names of all queries, by index."""
+        ...
+
+    def problem(self, query: int) -> ProblemAPI:
+        """A fresh, validated problem for query ``query``; raises :class:`InvalidStateError`."""
+        ...
+
+    def metrics(self, problem: ProblemAPI, path: np.ndarray) -> Any:
+        """Path metrics with the :data:`METRIC_FIELDS` attributes/keys (e.g. ``PathMetrics``)."""
+        ...
+
+    def close(self) -> None: ...
+
+
+class TowerProblems:
+    """The tower world's problems: one :class:`~towerbench.world.World` per job, reused by every trial.
+
+    Args:
+        region: Region id.
+        space: ``task`` or ``joint``.
+        margin: Collision margin (m).
+        query_file: A user query file (or ``named``) instead of the region's frozen set.
+        collision: Planning collision backend (``fast`` or ``exact``).
+    """
+
+    def __init__(
+        self, region: int, space: str, margin: float, query_file: str | None = None, collision: str = "fast"
+    ) -> None:
+        from towerbench.queries import load_queries, load_query_file
+
+        self.region = int(region)
+        self.space = space
+        self.margin = float(margin)
+        self.collision = collision
+        if query_file == NAMED_QUERIES:
+            from towerbench.twin.named import load_named_queries
+
+            self._queries = list(load_named_queries().values())
+        else:
+            self._queries = load_query_file(query_file, region=self.region) if query_file else load_queries(region)
+        self._world: Any = None
+
+    def query_names(self) -> list[str]:
+        return [q.name for q in self._queries]
+
+    def query_hash(self, query: int) -> str:
+        from towerbench.queries import query_hash
+
+        return query_hash(self._queries[query])
+
+    def _get_world(self) -> Any:
+        if self._world is None:  # built lazily: a job whose trials are all done builds none
+            from towerbench.world import World
+
+            self._world = World(self.region, margin=self.margin)
+        return self._world
+
+    def warm_up(self) -> None:
+        """Compile the kernels and build the world before the first timed trial."""
+        from towerbench.bench.trial import warm_up
+
+        warm_up()
+        self._get_world()
+
+    def problem(self, query: int) -> ProblemAPI:
+        from towerbench.problem import make_problem
+
+        return make_problem(
+            self.region, self._queries[query], self.space, self.margin, world=self._get_world(), collision=self.collision
+        )
+
+    def metrics(self, problem: ProblemAPI, path: np.ndarray) -> Any:
+        from towerbench.metrics import path_metrics
+
+        return path_metrics(problem, path)  # type: ignore[arg-type]
+
+    def execute(self, problem: ProblemAPI, path: np.ndarray) -> dict[str, Any]:
+        from towerbench.twin.execution import execute_path
+
+        ex = execute_path(self._get_world(), problem.path_joints(path))  # type: ignore[attr-defined]
+        return {
+            "executed": bool(ex.success),
+            "execution_reason": ex.reason,
+            "execution_min_manipulability": float(ex.min_manipulability),
+            "execution_duration_s": float(ex.duration),
+        }
+
+    def close(self) -> None:
+        if self._world is not None:
+            self._world.close()
+            self._world = None
+
+
+def tower_problems(spec: RunSpec) -> TowerProblems:
+    """The default problem factory (``problem_factory: tower``)."""
+    return TowerProblems(spec.region, spec.space, spec.margin, spec.query_file, spec.collision)
+
+
+ProblemFactory = Callable[[RunSpec], ProblemSource]
+
+
+def problem_factories() -> list[str]:
+    """Names of the registered problem sources."""
+    return sorted(ep.name for ep in metadata.entry_points(group=PROBLEMS_GROUP))
+
+
+def resolve_factory(name: str) -> ProblemFactory:
+    """The problem factory registered under ``name`` in the ``towerbench.problems`` group.
+
+    Raises:
+        ConfigError: No such name (the message lists the registered ones).
+        PlannerLoadError: The entry point fails to load or is not callable.
+    """
+    eps = {ep.name: ep for ep in metadata.entry_points(group=PROBLEMS_GROUP)}
+    if name not in eps:
+        close = difflib.get_close_matches(name, list(eps), n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ConfigError(f"unknown problem_factory {name!r}{hint}; registered: {', '.join(sorted(eps)) or 'none'}")
+    try:
+        obj = eps[name].load()
+    except Exception as err:  # a broken plugin must not take the run down with a traceback
+        raise PlannerLoadError(f"problem_factory {name!r} ({eps[name].value}) failed to load: {err}") from err
+    if not callable(obj):
+        raise PlannerLoadError(f"problem_factory {name!r} ({eps[name].value}) is not callable")
+    return obj

@@ -1,0 +1,162 @@
+"""Planner variants: a planner together with the configuration its trials ran under.
+
+A parameter sweep (``planner.params.refine_iterations=0,40``) runs one planner in several configurations;
+each configuration is its own :class:`Variant`, so the leaderboard and the OMPL log show one row (one
+planner entry) per setting instead of merging them. A variant is labelled by what differs between the
+variants of its planner that are shown together: ``bbirrt [refine_iterations=0]`` next to
+``bbirrt [refine_iterations=40]``; a planner with a single configuration is labelled by its name alone.
+
+The configuration is every trial-identity field (:data:`towerbench.bench.results.IDENTITY_FIELDS`) that
+stays fixed across the trials of one setting: the planner's resolved parameters, the budget, margin,
+collision backend, query file, execution, and the code (towerbench version, commit, dirty tree), so trials
+of two code versions are never pooled into one row either.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+#: Record fields of the run settings (every identity field that is neither per-trial nor a planner param).
+RUN_FIELDS: tuple[str, ...] = (
+    "time_limit",
+    "max_iterations",
+    "stop_at_first",
+    "margin",
+    "collision",
+    "query_file",
+    "execute",
+    "code_commit",
+    "code_dirty",
+)
+#: Label of the towerbench version (read from the record's ``versions``) in a configuration.
+VERSION_FIELD = "towerbench"
+#: Settings that decide whether two planners' trials are comparable (same budget, same problems).
+BUDGET_FIELDS: tuple[str, ...] = (
+    "time_limit",
+    "max_iterations",
+    "stop_at_first",
+    "margin",
+    "collision",
+    "query_file",
+    "execute",
+)
+_SETTING_FIELDS = (*RUN_FIELDS, VERSION_FIELD)
+_SETTING_RANK = {f: i for i, f in enumerate(_SETTING_FIELDS)}
+#: Shown for a parameter one configuration has and another lacks.
+UNSET = "unset"
+
+Record = dict[str, Any]
+
+
+def configuration(record: Mapping[str, Any]) -> dict[str, Any]:
+    """The flat configuration of a trial: planner parameters by name, then the run settings.
+
+    A planner parameter whose name collides with a run setting is kept as ``planner_params.<name>``.
+    Missing run settings (records written before a field existed) count as ``None``.
+    """
+    out: dict[str, Any] = {}
+    for name, value in (record.get("planner_params") or {}).items():
+        out[f"planner_params.{name}" if name in _SETTING_RANK else str(name)] = value
+    for name in RUN_FIELDS:
+        out[name] = record.get(name)
+    out[VERSION_FIELD] = (record.get("versions") or {}).get("towerbench")
+    return out
+
+
+def _canonical(value: Any) -> str:
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), default=str)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One row key: a planner in one planning space under one configuration.
+
+    Attributes:
+        planner: Registry name.
+        space: Planning space (``task`` or ``joint``).
+        config: Canonical JSON of :func:`configuration` (hashable and stable across processes).
+    """
+
+    planner: str
+    space: str
+    config: str
+
+    @property
+    def settings(self) -> dict[str, Any]:
+        """The configuration as a dict."""
+        return json.loads(self.config)
+
+    def budget(self) -> tuple[Any, ...]:
+        """The :data:`BUDGET_FIELDS` values (what must match for a fair comparison of two planners)."""
+        s = self.settings
+        return tuple(_canonical(s.get(f)) for f in BUDGET_FIELDS)
+
+
+def variant_of(record: Mapping[str, Any]) -> Variant:
+    """The :class:`Variant` a trial record belongs to."""
+    return Variant(str(record["planner"]), str(record["space"]), _canonical(configuration(record)))
+
+
+def _value_key(value: Any) -> tuple[int, Any]:
+    """A total order over JSON values: null, booleans and numbers (numerically), strings, the rest."""
+    if value is None:
+        return (0, 0.0)
+    if isinstance(value, (bool, int, float)):
+        return (1, float(value))
+    if isinstance(value, str):
+        return (2, value)
+    return (3, _canonical(value))
+
+
+def _field_key(name: str) -> tuple[int, str]:
+    """Planner parameters first (by name), then the run settings in :data:`RUN_FIELDS` order."""
+    return (1 + _SETTING_RANK[name], "") if name in _SETTING_RANK else (0, name)
+
+
+def config_sort_key(variant: Variant) -> tuple[Any, ...]:
+    """Sort key of a variant's configuration (numbers numerically: ``refine_iterations=5`` before ``=40``)."""
+    s = variant.settings
+    return tuple((_field_key(k), _value_key(s[k])) for k in sorted(s, key=_field_key))
+
+
+def differing_fields(configs: Iterable[Mapping[str, Any]]) -> list[str]:
+    """Configuration fields whose value is not the same in all ``configs`` (a missing field differs)."""
+    configs = list(configs)
+    names = {k for c in configs for k in c}
+    out = []
+    for name in names:
+        values = {_canonical(c[name]) if name in c else UNSET for c in configs}
+        if len(values) > 1:
+            out.append(name)
+    return sorted(out, key=_field_key)
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, str):
+        return value
+    return json.dumps(value, sort_keys=True, default=str)
+
+
+def variant_suffixes(variants: Iterable[Variant]) -> dict[Variant, str]:
+    """The label suffix of each variant: ``" [k=v, ...]"`` naming what differs, ``""`` if alone.
+
+    Variants are compared with the other variants of the same planner in the same space; a planner
+    shown with one configuration gets no suffix, so its label is its name.
+    """
+    by_planner: dict[tuple[str, str], list[Variant]] = {}
+    for v in dict.fromkeys(variants):
+        by_planner.setdefault((v.planner, v.space), []).append(v)
+    out: dict[Variant, str] = {}
+    for group in by_planner.values():
+        if len(group) == 1:
+            out[group[0]] = ""
+            continue
+        settings = {v: v.settings for v in group}
+        fields = differing_fields(settings.values())
+        for v, s in settings.items():
+            shown = ", ".join(f"{f}={_show(s[f]) if f in s else UNSET}" for f in fields)
+            out[v] = f" [{shown}]"
+    return out
