@@ -1,11 +1,14 @@
 # towerbench run: the benchmark (Hydra app). Schema: towerbench.bench.config.RunConfig.
 #   towerbench run planner=bbirrt region=2 [space=joint] [runs=50] [queries=[0,3]] [time_limit=5]
-#   towerbench run -m planner=bbirrt,rrt_star_connect region=1,2 hydra/launcher=joblib
+#   towerbench run -m planner=bbirrt,rrt_star_connect region=1,2 hydra/launcher=joblib   (Hydra flags first)
+# Own planner configs: towerbench run --config-dir DIR planner=my   (DIR/planner/my.yaml: name + params)
 defaults:
   - run_schema
   - planner: bbirrt
-  - region: "2"
+  - override hydra/help: towerbench
   - _self_
+
+region: 2              # tower region 1 | 2 | 3 (a plain key, not a group: region=2 and -m region=1,2,3 work)
 
 space: task            # task (3-D tool-tip position, fixed orientation) | joint (6-D)
 time_limit: 5.0        # s per trial
@@ -24,10 +27,10 @@ progress: true         # progress bar on stderr
 
 hydra:
   run:
-    dir: outputs/${planner.name}/region${region.id}/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/${planner.name}/region${region}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
     dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}_${planner.name}_region${region.id}
+    subdir: ${hydra.job.num}_${planner.name}_region${region}
   job:
     name: towerbench_run   # Hydra's log file: <output dir>/towerbench_run.log
     chdir: false

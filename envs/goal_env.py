@@ -15,9 +15,7 @@ def _flags(info: Any, key: str, shape: tuple[int, ...]) -> np.ndarray | float:
     if isinstance(info, Mapping):
         return float(bool(info.get(key, False)))
     items = np.asarray(info, dtype=object).ravel()
-    return np.array(
-        [float(bool(i.get(key, False))) if isinstance(i, Mapping) else 0.0 for i in items]
-    ).reshape(shape)
+    return np.array([float(bool(i.get(key, False))) if isinstance(i, Mapping) else 0.0 for i in items]).reshape(shape)
 
 
 class TowerArmGoalEnv(TowerArmEnv):
@@ -116,9 +114,7 @@ class TowerArmGoalEnv(TowerArmEnv):
         Returns:
             A float for one goal pair, else an array of shape ``achieved_goal.shape[:-1]``.
         """
-        d = np.linalg.norm(
-            np.asarray(achieved_goal, np.float64) - np.asarray(desired_goal, np.float64), axis=-1
-        )
+        d = np.linalg.norm(np.asarray(achieved_goal, np.float64) - np.asarray(desired_goal, np.float64), axis=-1)
         collision = _flags(info, "collision", d.shape) if info is not None else 0.0
         if self.reward_type == "sparse":
             r = -(d > self.goal_tolerance).astype(np.float64) - collision

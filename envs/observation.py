@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from towerbench.envs.motion import N_LINKS, self_distances
 
 from towerbench import robot as rb
-from towerbench.envs.motion import N_LINKS, self_distances
 from towerbench.problem import arm_reach
 from towerbench.types import FloatArray
 from towerbench.world import World
@@ -79,12 +79,8 @@ class ObservationBounds:
     def box_space(self) -> spaces.Box:
         """``TowerArm-v0``'s ``Box((23,))``: joints, tool tip, goal, goal − tip, clearances, manipulability."""
         cap = self.clearance_cap
-        low = np.concatenate(
-            [self.lower, self.pos_low, self.pos_low, -self.rel_high, np.full(N_LINKS, -cap), [0.0]]
-        )
-        high = np.concatenate(
-            [self.upper, self.pos_high, self.pos_high, self.rel_high, np.full(N_LINKS, cap), [1.0]]
-        )
+        low = np.concatenate([self.lower, self.pos_low, self.pos_low, -self.rel_high, np.full(N_LINKS, -cap), [0.0]])
+        high = np.concatenate([self.upper, self.pos_high, self.pos_high, self.rel_high, np.full(N_LINKS, cap), [1.0]])
         return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
     def box_observation(self, state: dict[str, Any], goal: FloatArray) -> np.ndarray:

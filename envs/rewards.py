@@ -71,7 +71,9 @@ class RewardWeights:
         return cls(**{str(k): v for k, v in weights.items()})
 
 
-def step_reward(reward_type: str, weights: RewardWeights, d0: float, action: FloatArray, info: Mapping[str, Any]) -> float:
+def step_reward(
+    reward_type: str, weights: RewardWeights, d0: float, action: FloatArray, info: Mapping[str, Any]
+) -> float:
     """The reward of one step.
 
     Args:

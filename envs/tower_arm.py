@@ -23,8 +23,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ClosedEnvironmentError, ResetNeeded
-
-from towerbench import robot as rb
 from towerbench.envs.motion import (
     N_JOINTS,
     N_LINKS,
@@ -36,6 +34,8 @@ from towerbench.envs.motion import (
 from towerbench.envs.observation import ObservationBounds, measure, step_info
 from towerbench.envs.rendering import FrameRenderer, check_frame_size
 from towerbench.envs.rewards import REWARD_TYPES, RewardWeights, step_reward
+
+from towerbench import robot as rb
 from towerbench.errors import ConfigError, InvalidStateError, QueryError, TowerbenchError
 from towerbench.problem import DEFAULT_MAX_SWEEP, PlanningProblem
 from towerbench.queries import SPLITS, Query, load_queries, load_query_file, split_queries
@@ -66,9 +66,7 @@ class ClosedEnvError(TowerbenchError, ClosedEnvironmentError):
     """An environment used after :meth:`TowerArmEnv.close` (its PyBullet world is gone)."""
 
 
-def resolve_queries(
-    region: int, queries: str | os.PathLike[str] | Sequence[int | Query] | None
-) -> list[Query]:
+def resolve_queries(region: int, queries: str | os.PathLike[str] | Sequence[int | Query] | None) -> list[Query]:
     """The episode pool: the region's frozen set, a split of it, some of its indices, or given queries.
 
     Args:
@@ -91,14 +89,8 @@ def resolve_queries(
             frozen = load_queries(region)
             pool = []
             for k in items:
-                if (
-                    isinstance(k, bool)
-                    or not isinstance(k, (int, np.integer))
-                    or not 0 <= int(k) < len(frozen)
-                ):
-                    raise QueryError(
-                        f"query {k!r} is not an index into region {region}'s 0..{len(frozen) - 1}"
-                    )
+                if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= int(k) < len(frozen):
+                    raise QueryError(f"query {k!r} is not an index into region {region}'s 0..{len(frozen) - 1}")
                 pool.append(frozen[int(k)])
     if not pool:
         raise QueryError(f"no queries to run episodes on (region {region}, queries={queries!r})")
@@ -236,9 +228,7 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         if reward_type not in REWARD_TYPES:
             raise ConfigError(f"unknown reward_type {reward_type!r}; choose one of {REWARD_TYPES}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ConfigError(
-                f"unknown render_mode {render_mode!r}; choose one of {self.metadata['render_modes']}"
-            )
+            raise ConfigError(f"unknown render_mode {render_mode!r}; choose one of {self.metadata['render_modes']}")
         self.dt = _positive_finite("dt", dt)
         self.max_delta = _positive_finite("max_delta", max_delta)
         self.goal_tolerance = _positive_finite("goal_tolerance", goal_tolerance)
@@ -299,9 +289,7 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ClosedEnvError(f"{method}() called on a closed {type(self).__name__}; make a new environment")
 
     # ------------------------------------------------------------------ Gymnasium API
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[Any, dict[str, Any]]:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         """Start an episode at a query's start joints (random under the seed, or ``options["query"]``).
 
         Raises:
@@ -319,9 +307,7 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         problem = PlanningProblem(self.world, query, "joint")
         q0 = np.clip(problem.start, self._bounds.lower, self._bounds.upper)
         if self.world.in_collision(q0):
-            raise InvalidStateError(
-                "start", "collision", f"query {query.name or query.id} starts in collision"
-            )
+            raise InvalidStateError("start", "collision", f"query {query.name or query.id} starts in collision")
         self._query_index, self._query, self._problem = k, query, problem
         self._goal = np.asarray(query.goal_position, float).copy()
         self._q = q0
@@ -344,9 +330,7 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
                 if "region" in unknown
                 else ""
             )
-            raise ConfigError(
-                f"unknown reset option(s) {unknown}; supported: {', '.join(RESET_OPTIONS)}{why}"
-            )
+            raise ConfigError(f"unknown reset option(s) {unknown}; supported: {', '.join(RESET_OPTIONS)}{why}")
         k = options.get("query")
         if k is None:
             return None
@@ -380,8 +364,7 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         info = self._info(state["collision"], state["n_checks"])
         reward = step_reward(self.reward_type, self.weights, d0, a, info)
         terminated = bool(
-            (self.terminate_on_success and info["is_success"])
-            or (self.terminate_on_collision and info["collision"])
+            (self.terminate_on_success and info["is_success"]) or (self.terminate_on_collision and info["collision"])
         )
         if self.render_mode == "human":
             self._render_human()
@@ -403,8 +386,14 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         assert qs is not None  # joint-space edges always exist
         w = self.world
         first, last = unchecked_span(
-            self._state, end, np.abs(target - q0), len(qs) - 1, self._link_radii, self._pair_radii,
-            w.margin, w.self_margin,
+            self._state,
+            end,
+            np.abs(target - q0),
+            len(qs) - 1,
+            self._link_radii,
+            self._pair_radii,
+            w.margin,
+            w.self_margin,
         )
         checks = 0
         for i in range(first, last + 1):

@@ -63,8 +63,8 @@ class AStarGrid(Planner):
         budget = deadline.budget
         checks0 = (problem.n_config_checks, problem.n_motion_checks)
         h_res = float(self.params["resolution"])
-        radius = h_res * math.sqrt(3.0) if self.params["connect_radius"] is None else float(
-            self.params["connect_radius"]
+        radius = (
+            h_res * math.sqrt(3.0) if self.params["connect_radius"] is None else float(self.params["connect_radius"])
         )
         w = float(self.params["heuristic_weight"])
         lower = np.asarray(problem.lower, dtype=float)

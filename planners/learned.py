@@ -2,7 +2,7 @@
 
 In the spirit of learned sampling distributions for motion planning (Ichter, Harrison & Pavone, ICRA
 2018): a conditional density of waypoints given the query, fitted to successful paths of a reference
-planner on the training queries (:mod:`towerbench.bench.train_sampler`), biases where the trees grow.
+planner on the training queries (:mod:`towerbench.training.sampler`), biases where the trees grow.
 
 Sampling: the core's goal bias first (the other root with probability ``goal_bias``), otherwise with
 probability ``lam`` a sample of the model, and uniform over the bounds with probability ``1 − lam``.
@@ -100,9 +100,7 @@ class LearnedSamplerRRTConnect(RRTStarConnect):
             self._model = load_model(self.params["model"])
         return self._model
 
-    def _free_sampler(
-        self, problem: ProblemAPI, deadline: Deadline
-    ) -> Callable[[np.random.Generator], State]:
+    def _free_sampler(self, problem: ProblemAPI, deadline: Deadline) -> Callable[[np.random.Generator], State]:
         lam = float(self.params["lam"])
         uniform = super()._free_sampler(problem, deadline)
         if lam <= 0.0:

@@ -368,5 +368,6 @@ def fit_sampler_model(
     )
     meta = dict(metadata or {})
     meta["n_points"] = {k: int(len(v)) for k, v in sorted(per_region.items())}
-    return SamplerModel(mixtures, {str(k): np.asarray(v, dtype=float) for k, v in shoulders.items()},
-                        np.asarray(up, dtype=float), meta)
+    return SamplerModel(
+        mixtures, {str(k): np.asarray(v, dtype=float) for k, v in shoulders.items()}, np.asarray(up, dtype=float), meta
+    )

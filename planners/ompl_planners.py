@@ -1,190 +1,52 @@
 """OMPL geometric planners (the ``ompl`` 2.0.1 PyPI wheel, nanobind bindings) as towerbench plugins.
 
 One base class, :class:`OMPLPlanner`, builds the OMPL problem from a
-:class:`~towerbench.problem_api.ProblemAPI` and maps the result back; each subclass only names the OMPL
-class and its parameters.
-
-How the problem reaches OMPL:
-
-* Space: ``ob.RealVectorStateSpace(problem.dim)`` with the problem's bounds.
-* States: ``problem.is_valid`` as a plain Python validity checker.
-* Motions: a Python subclass of ``ob.MotionValidator`` that calls ``problem.is_motion_valid``, so edges are
-  checked exactly at ``problem.resolution`` by the problem itself (the wheel's trampoline forwards both C++
-  ``checkMotion`` overloads to the two-argument Python override; the ``lastValid`` out-parameter is then
-  left at OMPL's initial value, i.e. "nothing valid", which is conservative). The space's longest valid
-  segment is also set to ``problem.resolution`` for OMPL code that discretizes motions itself.
-* Objective: path length (``ob.PathLengthOptimizationObjective``).
-
-Budgets:
-
-* ``time_limit``: ``ob.timedPlannerTerminationCondition``.
-* ``stop_at_first``: the objective's cost threshold is set to ``inf`` (optimizing planners stop at the first
-  exact solution). AORRTC ignores the threshold, so a Python termination condition also stops every
-  planner as soon as one exists (``bestCost()`` finite or ``pdef.hasExactSolution()``).
-* ``max_iterations``: the wheel has no iteration condition, so a Python termination condition counts its own
-  evaluations, exactly like OMPL's C++ ``IterationTerminationCondition`` (one evaluation per planner loop
-  iteration for most planners; batch planners such as FMT/BITstar evaluate it more than once per batch).
-* PRM and PRMstar evaluate the termination condition from a second C++ thread while the solving thread
-  holds the GIL: a Python condition deadlocks them (observed). They only get C++ conditions (time,
-  ``exactSolnPlannerTerminationCondition``); ``max_iterations`` alone raises :class:`ConfigError` for them.
-  Their solution thread also makes them non-reproducible even with a fixed seed.
+:class:`~towerbench.problem_api.ProblemAPI` through :mod:`towerbench.planners.common.ompl_bridge` (space,
+validity checkers, termination from the search's deadline, seeding: documented there) and maps the result
+back; each subclass only names the OMPL class and its parameters (with their types and ranges).
 
 Results: OMPL's exact waypoints are returned unchanged (the base class re-checks them densely); an
-approximate solution is a failure (``Status.APPROXIMATE``). The wheel cannot bind
-``ProblemDefinition.setIntermediateSolutionCallback`` (its ``std::function`` over ``const State*`` vectors
-has no type caster), so anytime progress comes from polling ``bestCost()`` in the Python termination
-condition; planners without ``bestCost()`` report the solve time as the first-solution time.
-``ParamSet`` is not bound either (``planner.params()`` fails to convert), so parameters go through the typed
-setters.
-
-Seeding: OMPL has one process-wide seed generator; ``ompl.util.RNG.setSeed`` is ignored (with an error
-log) once any OMPL RNG exists. :func:`seed_ompl` therefore seeds at most once per process, and each
-``_solve`` derives a seed from the ``numpy`` generator it gets and offers it to :func:`seed_ompl`; only the
-first solve in a process is seeded by it. Bit-identical results need a fresh process per trial (or a fixed
-trial order per process) *and* a first-solution (or iteration) stop, because a time limit cuts the search
-at a wall-clock-dependent point.
+approximate solution is a failure (``Status.APPROXIMATE``), an OMPL "infeasible" is ``Status.NO_PATH``.
+``ParamSet`` is not bound in the wheel (``planner.params()`` fails to convert), so parameters go through
+the typed setters.
 """
 
 from __future__ import annotations
 
-import logging
-import math
-import time
 from typing import Any, ClassVar
 
 import numpy as np
 import ompl.base as ob
 import ompl.geometric as og
-import ompl.util as ou
+from towerbench.planners.common.ompl_bridge import (
+    STATUS_MAP,
+    Monitor,
+    seed_ompl,
+    set_ompl_log_level,
+    setup_problem,
+    termination,
+    to_array,
+)
 
-from towerbench.errors import ConfigError
-from towerbench.planner import Budget, Planner, PlanResult, Status
+from towerbench.planner import Deadline, Param, Planner, PlanResult, Status
 from towerbench.problem_api import ProblemAPI
 from towerbench.types import FloatArray, ProgressCallback
 
-log = logging.getLogger(__name__)
+__all__ = ["OMPL_PLANNERS", "OMPLPlanner", "seed_ompl", "set_ompl_log_level"]
 
-#: OMPL's default console verbosity is INFO (a few lines per solve); keep warnings and errors only.
-ou.setLogLevel(ou.LogLevel.LOG_WARN)
-
-# OMPL's seed generator is process-wide C++ state; this flag mirrors it (set once OMPL may have drawn).
-_OMPL_STATE = {"rng_started": False}
-
-_STATUS_MAP = {
-    ob.PlannerStatus.EXACT_SOLUTION: Status.EXACT,
-    ob.PlannerStatus.APPROXIMATE_SOLUTION: Status.APPROXIMATE,
-    ob.PlannerStatus.TIMEOUT: Status.TIMEOUT,
-    ob.PlannerStatus.INVALID_START: Status.INVALID_START,
-    ob.PlannerStatus.INVALID_GOAL: Status.INVALID_GOAL,
-    ob.PlannerStatus.ABORT: Status.TIMEOUT,  # stopped by its termination condition without a path
-    ob.PlannerStatus.INFEASIBLE: Status.TIMEOUT,
-    ob.PlannerStatus.CRASH: Status.CRASH,
-}
-
-
-def seed_ompl(seed: int) -> bool:
-    """Seed OMPL's process-wide RNG if no OMPL sampler has been created yet in this process.
-
-    Args:
-        seed: A positive integer (OMPL replaces 0 by 1).
-
-    Returns:
-        Whether the seed took effect. False after the first call (or first OMPL planner) in a process,
-        and also when something outside this module already started OMPL's RNG (detected through
-        ``RNG.getSeed()``).
-    """
-    if _OMPL_STATE["rng_started"]:
-        return False
-    _OMPL_STATE["rng_started"] = True
-    seed = int(seed) or 1
-    ou.RNG.setSeed(seed)
-    return int(ou.RNG.getSeed()) == seed
-
-
-def set_ompl_log_level(level: ou.LogLevel) -> None:
-    """Set OMPL's console verbosity (e.g. ``ompl.util.LogLevel.LOG_NONE``); WARN by default."""
-    ou.setLogLevel(level)
-
-
-def _to_array(state: Any, dim: int) -> FloatArray:
-    return np.array([state[i] for i in range(dim)], dtype=float)
-
-
-class _Guard:
-    """Keeps the first Python exception raised inside an OMPL callback (OMPL must not see it)."""
-
-    def __init__(self) -> None:
-        self.error: BaseException | None = None
-
-
-class _ProblemMotionValidator(ob.MotionValidator):
-    """Edge checks by the problem itself, at exactly ``problem.resolution``."""
-
-    def __init__(self, si: ob.SpaceInformation, problem: ProblemAPI, guard: _Guard) -> None:
-        super().__init__(si)
-        self._problem = problem
-        self._dim = problem.dim
-        self._guard = guard
-
-    def checkMotion(self, s1: Any, s2: Any, *_: Any) -> bool:  # noqa: N802 (OMPL's name)
-        try:
-            return bool(self._problem.is_motion_valid(_to_array(s1, self._dim), _to_array(s2, self._dim)))
-        except Exception as err:  # noqa: BLE001 - re-raised after solve()
-            self._guard.error = self._guard.error or err
-            return False
-
-
-class _Monitor:
-    """Python termination condition: iteration cap, first-solution stop, anytime progress polling."""
-
-    def __init__(
-        self,
-        planner: Any,
-        pdef: ob.ProblemDefinition,
-        budget: Budget,
-        t0: float,
-        guard: _Guard,
-        progress: ProgressCallback | None,
-    ) -> None:
-        self.planner = planner
-        self.pdef = pdef
-        self.budget = budget
-        self.t0 = t0
-        self.guard = guard
-        self.callback = progress
-        self.has_best_cost = hasattr(planner, "bestCost")
-        self.evaluations = 0
-        self.first_solution_time: float | None = None
-        self.progress: list[tuple[float, float]] = []
-
-    def record(self, t: float, cost: float) -> None:
-        if self.first_solution_time is None:
-            self.first_solution_time = t
-        if not self.progress or cost < self.progress[-1][1]:
-            self.progress.append((t, cost))
-            if self.callback is not None:
-                self.callback(t, cost)
-
-    def __call__(self) -> bool:
-        self.evaluations += 1
-        try:
-            if self.has_best_cost:
-                cost = float(self.planner.bestCost().value())
-                if math.isfinite(cost):
-                    self.record(time.perf_counter() - self.t0, cost)
-            elif self.first_solution_time is None and self.pdef.hasExactSolution():
-                self.first_solution_time = time.perf_counter() - self.t0
-        except Exception as err:  # noqa: BLE001 - re-raised after solve()
-            self.guard.error = self.guard.error or err
-        if self.guard.error is not None:
-            return True
-        if self.budget.stop_at_first and self.first_solution_time is not None:
-            return True
-        return self.budget.max_iterations is not None and self.evaluations >= self.budget.max_iterations
+# parameter specs shared by several planners (OMPL's own ranges where its setters check one)
+_RANGE = Param(float, low=0.0, doc="max extension per step; 0 = OMPL auto (0.2 x the maximum extent)")
+_GOAL_BIAS = Param(float, low=0.0, high=1.0, doc="probability of sampling the goal")
+_FRACTION = Param(float, low=0.0, high=1.0, doc="a fraction in [0, 1]")
+_OPEN_FRACTION = Param(float, low=0.0, high=1.0, low_inclusive=False, doc="a fraction in (0, 1]")
+_POSITIVE = Param(float, low=0.0, low_inclusive=False, doc="a positive factor")
+_COUNT = Param(int, low=1, doc="a positive count")
+_FLAG = Param(bool, doc="a switch")
 
 
 class OMPLPlanner(Planner):
-    """Base class of the OMPL plugins: subclasses set :attr:`ompl_class`, :attr:`defaults`, :attr:`setters`.
+    """Base class of the OMPL plugins: subclasses set :attr:`ompl_class`, :attr:`defaults`, :attr:`setters`
+    and :attr:`params_spec`.
 
     Parameters (``defaults``) are OMPL's own defaults; ``range = 0`` means OMPL's automatic range
     (0.2 × the space's maximum extent). A ``None`` value leaves OMPL's default untouched.
@@ -197,115 +59,42 @@ class OMPLPlanner(Planner):
     #: Planner evaluates the termination condition from a second thread (no Python condition allowed).
     threaded_ptc: ClassVar[bool] = False
 
-    def _converted_params(self) -> dict[str, Any]:
-        """Parameter values cast to the type of their default (raises before any OMPL object exists)."""
-        out: dict[str, Any] = {}
-        for key, value in self.params.items():
-            if value is None:
-                continue
-            default = self.defaults[key]
-            try:
-                if isinstance(default, bool):
-                    if not isinstance(value, (bool, int, np.bool_)):
-                        raise TypeError("expected a boolean")
-                    value = bool(value)
-                elif isinstance(default, int):
-                    value = int(value)
-                elif isinstance(default, float):
-                    value = float(value)
-            except (TypeError, ValueError) as err:
-                raise ConfigError(f"{type(self).__name__}: bad value {value!r} for {key!r}: {err}") from err
-            out[key] = value
-        return out
-
-    def _make_ompl_planner(self, si: ob.SpaceInformation, values: dict[str, Any]) -> Any:
-        # values are validated first: an AORRTC destroyed before setup() segfaults in this wheel
+    def _make_ompl_planner(self, si: ob.SpaceInformation) -> Any:
+        # the values were validated in __init__: an AORRTC destroyed before setup() segfaults in this wheel
         planner = getattr(og, self.ompl_class)(si)
-        for key, value in values.items():
-            getattr(planner, self.setters[key])(value)
+        for key, value in self.params.items():
+            if value is not None:
+                getattr(planner, self.setters[key])(value)
         return planner
-
-    def _termination(self, pdef: ob.ProblemDefinition, budget: Budget, monitor: _Monitor) -> Any:
-        conds = []
-        if math.isfinite(budget.time_limit):
-            conds.append(ob.timedPlannerTerminationCondition(float(budget.time_limit)))
-        if self.threaded_ptc:
-            if budget.stop_at_first:
-                conds.append(ob.exactSolnPlannerTerminationCondition(pdef))
-            if not conds:
-                raise ConfigError(
-                    f"{type(self).__name__}: OMPL's {self.ompl_class} cannot honour max_iterations "
-                    "from Python; give a time limit or stop_at_first"
-                )
-            if budget.max_iterations is not None:
-                log.warning("%s ignores max_iterations (threaded OMPL planner)", self.ompl_class)
-        else:
-            conds.append(ob.PlannerTerminationCondition(monitor))
-        ptc = conds[0]
-        for c in conds[1:]:
-            ptc = ob.plannerOrTerminationCondition(ptc, c)
-        return ptc
 
     def _solve(
         self,
         problem: ProblemAPI,
-        budget: Budget,
+        deadline: Deadline,
         rng: np.random.Generator,
         progress: ProgressCallback | None,
     ) -> PlanResult:
+        budget = deadline.budget
         # seed before any OMPL object exists: spaces and planners may create samplers/RNGs
-        values = self._converted_params()
         seed = int(rng.integers(1, 2**31 - 1))
         seeded = seed_ompl(seed)
-        t0 = time.perf_counter()
         dim = int(problem.dim)
         checks0, motions0 = problem.n_config_checks, problem.n_motion_checks
-        guard = _Guard()
+        setup = setup_problem(problem, budget.stop_at_first)
+        pdef, guard = setup.pdef, setup.guard
 
-        space = ob.RealVectorStateSpace(dim)
-        bounds = ob.RealVectorBounds(dim)
-        for i in range(dim):
-            bounds.setLow(i, float(problem.lower[i]))
-            bounds.setHigh(i, float(problem.upper[i]))
-        space.setBounds(bounds)
-        extent = float(space.getMaximumExtent())
-        space.setLongestValidSegmentFraction(min(1.0, float(problem.resolution) / extent))
-        si = ob.SpaceInformation(space)
-
-        def is_valid(state: Any) -> bool:
-            try:
-                return bool(problem.is_valid(_to_array(state, dim)))
-            except Exception as err:  # noqa: BLE001 - re-raised after solve()
-                guard.error = guard.error or err
-                return False
-
-        si.setStateValidityChecker(is_valid)
-        validator = _ProblemMotionValidator(si, problem, guard)
-        si.setMotionValidator(validator)
-        si.setup()
-
-        start, goal = space.allocState(), space.allocState()
-        for i in range(dim):
-            start[i] = float(problem.start[i])
-            goal[i] = float(problem.goal[i])
-        pdef = ob.ProblemDefinition(si)
-        pdef.setStartAndGoalStates(start, goal)
-        objective = ob.PathLengthOptimizationObjective(si)
-        if budget.stop_at_first:
-            objective.setCostThreshold(ob.Cost(math.inf))
-        pdef.setOptimizationObjective(objective)
-
-        planner = self._make_ompl_planner(si, values)
+        planner = self._make_ompl_planner(setup.si)
         planner.setProblemDefinition(pdef)
         planner.setup()
-        monitor = _Monitor(planner, pdef, budget, t0, guard, progress)
-        ptc = self._termination(pdef, budget, monitor)
+        monitor = Monitor(planner, pdef, deadline, guard, progress)
+        label = f"{type(self).__name__}: OMPL's {self.ompl_class}"
+        ptc = termination(label, pdef, deadline, monitor, self.threaded_ptc)
         ompl_status = planner.solve(ptc)
-        elapsed = time.perf_counter() - t0
+        elapsed = deadline.elapsed()
         if guard.error is not None:
             raise guard.error
 
-        status = _STATUS_MAP.get(ompl_status.getStatus(), Status.CRASH)
+        status = STATUS_MAP.get(ompl_status.getStatus(), Status.CRASH)
         if status is Status.EXACT and not pdef.hasExactSolution():
             status = Status.APPROXIMATE
         path: FloatArray | None = None
@@ -318,18 +107,18 @@ class OMPLPlanner(Planner):
             "ompl_seeded": seeded,
             "collision_checks": problem.n_config_checks - checks0,
             "motion_checks": problem.n_motion_checks - motions0,
-            "longest_valid_segment": float(space.getLongestValidSegmentLength()),
+            "longest_valid_segment": float(setup.space.getLongestValidSegmentLength()),
             "ptc_evaluations": monitor.evaluations,
         }
         if status is Status.EXACT:
             solution = pdef.getSolutionPath()
-            path = np.array([_to_array(solution.getState(i), dim) for i in range(solution.getStateCount())])
-            cost = float(solution.cost(objective).value())
+            path = np.array([to_array(solution.getState(i), dim) for i in range(solution.getStateCount())])
+            cost = float(solution.cost(setup.objective).value())
             monitor.record(elapsed, cost)  # the final improvement may postdate the last poll
         elif status is Status.APPROXIMATE:
             extra["approximate_difference"] = float(pdef.getSolutionDifference())
 
-        data = ob.PlannerData(si)
+        data = ob.PlannerData(setup.si)
         planner.getPlannerData(data)
         has_count = hasattr(planner, "numIterations")
         iterations = int(planner.numIterations()) if has_count else monitor.evaluations
@@ -353,6 +142,7 @@ class RRTConnect(OMPLPlanner):
     ompl_class = "RRTConnect"
     defaults = {"range": 0.0, "intermediate_states": False}
     setters = {"range": "setRange", "intermediate_states": "setIntermediateStates"}
+    params_spec = {"range": _RANGE, "intermediate_states": _FLAG}
 
 
 class RRT(OMPLPlanner):
@@ -366,6 +156,7 @@ class RRT(OMPLPlanner):
         "goal_bias": "setGoalBias",
         "intermediate_states": "setIntermediateStates",
     }
+    params_spec = {"range": _RANGE, "goal_bias": _GOAL_BIAS, "intermediate_states": _FLAG}
 
 
 _RRTSTAR_COMMON_DEFAULTS: dict[str, Any] = {
@@ -375,6 +166,14 @@ _RRTSTAR_COMMON_DEFAULTS: dict[str, Any] = {
     "use_k_nearest": True,
     "delay_cc": True,
     "prune_threshold": 0.05,
+}
+_RRTSTAR_COMMON_SPEC: dict[str, Param] = {
+    "range": _RANGE,
+    "goal_bias": _GOAL_BIAS,
+    "rewire_factor": Param(float, low=0.0, low_inclusive=False, doc="multiplies the RRT* rewiring radius / k"),
+    "use_k_nearest": _FLAG,
+    "delay_cc": _FLAG,
+    "prune_threshold": Param(float, low=0.0, high=1.0, doc="relative cost drop that triggers tree pruning"),
 }
 _RRTSTAR_COMMON_SETTERS = {
     "range": "setRange",
@@ -411,6 +210,20 @@ class RRTstar(OMPLPlanner):
         "admissible_cost_to_come": "setAdmissibleCostToCome",
         "focus_search": "setFocusSearch",
     }
+    params_spec = {
+        **_RRTSTAR_COMMON_SPEC,
+        **dict.fromkeys(
+            (
+                "tree_pruning",
+                "informed_sampling",
+                "sample_rejection",
+                "new_state_rejection",
+                "admissible_cost_to_come",
+                "focus_search",
+            ),
+            _FLAG,
+        ),
+    }
 
 
 class InformedRRTstar(OMPLPlanner):
@@ -421,6 +234,7 @@ class InformedRRTstar(OMPLPlanner):
     ompl_class = "InformedRRTstar"
     defaults = dict(_RRTSTAR_COMMON_DEFAULTS)
     setters = dict(_RRTSTAR_COMMON_SETTERS)
+    params_spec = dict(_RRTSTAR_COMMON_SPEC)
 
 
 class SORRTstar(OMPLPlanner):
@@ -430,6 +244,7 @@ class SORRTstar(OMPLPlanner):
     ompl_class = "SORRTstar"
     defaults = {**_RRTSTAR_COMMON_DEFAULTS, "batch_size": 100}
     setters = {**_RRTSTAR_COMMON_SETTERS, "batch_size": "setBatchSize"}
+    params_spec = {**_RRTSTAR_COMMON_SPEC, "batch_size": _COUNT}
 
 
 class BITstar(OMPLPlanner):
@@ -459,6 +274,16 @@ class BITstar(OMPLPlanner):
         "drop_samples_on_prune": "setDropSamplesOnPrune",
         "stop_on_soln_improvement": "setStopOnSolnImprovement",
     }
+    params_spec = {
+        "rewire_factor": _POSITIVE,
+        "samples_per_batch": _COUNT,
+        "use_k_nearest": _FLAG,
+        "pruning": _FLAG,
+        "prune_threshold_fraction": _FRACTION,
+        "just_in_time_sampling": _FLAG,
+        "drop_samples_on_prune": _FLAG,
+        "stop_on_soln_improvement": _FLAG,
+    }
 
 
 class AORRTC(OMPLPlanner):
@@ -472,29 +297,34 @@ class AORRTC(OMPLPlanner):
     ompl_class = "AORRTC"
     defaults = {"range": 0.0}
     setters = {"range": "setRange"}
+    params_spec = {"range": _RANGE}
 
     def _solve(
         self,
         problem: ProblemAPI,
-        budget: Budget,
+        deadline: Deadline,
         rng: np.random.Generator,
         progress: ProgressCallback | None,
     ) -> PlanResult:
         # OMPL 2.0.1's AORRTC aborts with "Zero-length path found" (reported as an invalid goal) when the
         # start and goal connect directly; that straight path is the optimum, so return it as AORRTC would.
-        t0 = time.perf_counter()
         if problem.is_motion_valid(problem.start, problem.goal):
             path = np.stack([np.asarray(problem.start, float), np.asarray(problem.goal, float)])
             cost = float(problem.distance(path[0], path[1]))
-            elapsed = time.perf_counter() - t0
+            elapsed = deadline.elapsed()
             if progress is not None:
                 progress(elapsed, cost)
             return PlanResult(
-                success=True, status=Status.EXACT, path=path, first_solution_time_s=elapsed,
-                progress=[(elapsed, cost)], cost=cost, tree_sizes=[0],
+                success=True,
+                status=Status.EXACT,
+                path=path,
+                first_solution_time_s=elapsed,
+                progress=[(elapsed, cost)],
+                cost=cost,
+                tree_sizes=[0],
                 extra={"ompl_planner": self.ompl_class, "direct_connection": True},
             )
-        return super()._solve(problem, budget, rng, progress)
+        return super()._solve(problem, deadline, rng, progress)
 
 
 class PRM(OMPLPlanner):
@@ -505,6 +335,7 @@ class PRM(OMPLPlanner):
     threaded_ptc = True
     defaults = {"max_nearest_neighbors": 10}
     setters = {"max_nearest_neighbors": "setMaxNearestNeighbors"}
+    params_spec = {"max_nearest_neighbors": _COUNT}
 
 
 class PRMstar(OMPLPlanner):
@@ -515,8 +346,17 @@ class PRMstar(OMPLPlanner):
     threaded_ptc = True
     defaults: ClassVar[dict[str, Any]] = {}
     setters: ClassVar[dict[str, str]] = {}
+    params_spec: ClassVar[dict[str, Param]] = {}
 
 
+_FMT_SPEC: dict[str, Param] = {
+    "num_samples": _COUNT,
+    "radius_multiplier": _POSITIVE,
+    "nearest_k": _FLAG,
+    "cache_cc": _FLAG,
+    "heuristics": _FLAG,
+    "extended_fmt": _FLAG,
+}
 _FMT_SETTERS = {
     "num_samples": "setNumSamples",
     "radius_multiplier": "setRadiusMultiplier",
@@ -542,6 +382,7 @@ class FMT(OMPLPlanner):
         "extended_fmt": True,
     }
     setters = _FMT_SETTERS
+    params_spec = _FMT_SPEC
 
 
 class BFMT(OMPLPlanner):
@@ -558,6 +399,7 @@ class BFMT(OMPLPlanner):
         "extended_fmt": True,
     }
     setters = _FMT_SETTERS
+    params_spec = _FMT_SPEC
 
 
 class KPIECE1(OMPLPlanner):
@@ -580,6 +422,13 @@ class KPIECE1(OMPLPlanner):
         "failed_expansion_score_factor": "setFailedExpansionCellScoreFactor",
         "min_valid_path_fraction": "setMinValidPathFraction",
     }
+    params_spec = {
+        "range": _RANGE,
+        "goal_bias": _GOAL_BIAS,
+        "border_fraction": _OPEN_FRACTION,
+        "failed_expansion_score_factor": _OPEN_FRACTION,
+        "min_valid_path_fraction": _FRACTION,
+    }
 
 
 class BKPIECE1(OMPLPlanner):
@@ -600,6 +449,12 @@ class BKPIECE1(OMPLPlanner):
         "failed_expansion_score_factor": "setFailedExpansionCellScoreFactor",
         "min_valid_path_fraction": "setMinValidPathFraction",
     }
+    params_spec = {
+        "range": _RANGE,
+        "border_fraction": _OPEN_FRACTION,
+        "failed_expansion_score_factor": _OPEN_FRACTION,
+        "min_valid_path_fraction": _FRACTION,
+    }
 
 
 class LBKPIECE1(OMPLPlanner):
@@ -613,6 +468,7 @@ class LBKPIECE1(OMPLPlanner):
         "border_fraction": "setBorderFraction",
         "min_valid_path_fraction": "setMinValidPathFraction",
     }
+    params_spec = {"range": _RANGE, "border_fraction": _OPEN_FRACTION, "min_valid_path_fraction": _FRACTION}
 
 
 #: Registry name → plugin class (the entry points in pyproject.toml point at the same classes).

@@ -76,29 +76,40 @@ def test_spaces_and_observation_layout(queries: list[Query] | None) -> None:
         env.close()
 
 
-def _rollout(seed: int, queries: list[Query] | None, n: int = 50) -> tuple[np.ndarray, ...]:
-    env = _make("TowerArm-v0", queries)
+def _flat(obs: object) -> np.ndarray:
+    """An observation as one vector (a Dict observation's entries in key order)."""
+    if isinstance(obs, dict):
+        return np.concatenate([np.asarray(obs[k]).ravel() for k in sorted(obs)])
+    return np.asarray(obs)
+
+
+def _rollout(env_id: str, seed: int, queries: list[Query] | None, n: int = 50) -> tuple[np.ndarray, ...]:
+    """Observations, rewards, terminations and query ids of ``n`` seeded random steps (resetting at episode end)."""
+    env = _make(env_id, queries)
     try:
         env.action_space.seed(seed)
-        obs, _ = env.reset(seed=seed)
-        all_obs, rewards, terms = [obs], [], []
+        obs, info = env.reset(seed=seed)
+        all_obs, rewards, terms, query_ids = [_flat(obs)], [], [], [info["query_id"]]
         for _ in range(n):
-            obs, r, term, trunc, _ = env.step(env.action_space.sample())
-            all_obs.append(obs)
+            obs, r, term, trunc, info = env.step(env.action_space.sample())
+            all_obs.append(_flat(obs))
             rewards.append(r)
             terms.append(term)
             if term or trunc:
-                obs, _ = env.reset()
-                all_obs.append(obs)
-        return np.array(all_obs), np.array(rewards), np.array(terms)
+                obs, info = env.reset()
+                all_obs.append(_flat(obs))
+                query_ids.append(info["query_id"])
+        return np.array(all_obs), np.array(rewards), np.array(terms), np.array(query_ids)
     finally:
         env.close()
 
 
-def test_same_seed_same_rollout_different_seed_differs(queries: list[Query] | None) -> None:
-    a, b, c = _rollout(7, queries), _rollout(7, queries), _rollout(8, queries)
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_same_seed_same_rollout_different_seed_differs(env_id: str, queries: list[Query] | None) -> None:
+    a, b, c = _rollout(env_id, 7, queries), _rollout(env_id, 7, queries), _rollout(env_id, 8, queries)
     for x, y in zip(a, b, strict=True):
-        assert np.array_equal(x, y)
+        assert x.shape == y.shape and np.array_equal(x, y)  # exact: same seed, bit-identical episodes
+    assert np.isfinite(a[0]).all() and np.isfinite(a[1]).all()
     assert not (a[0].shape == c[0].shape and np.array_equal(a[0], c[0]))
 
 
@@ -290,7 +301,7 @@ def test_rgb_array_render_and_human_fallback(
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     env = _make("TowerArm-v0", queries, render_mode="human")
     try:
-        with caplog.at_level(logging.WARNING, logger="towerbench.envs.tower_arm"):
+        with caplog.at_level(logging.WARNING, logger="towerbench.envs.rendering"):
             env.reset(seed=0)
             env.step(env.action_space.sample())
         assert any("no display" in rec.message for rec in caplog.records)
@@ -345,3 +356,109 @@ def test_bad_arguments_raise_config_errors(queries: list[Query] | None) -> None:
         TowerArmEnv(control_mode="torque", queries=queries)
     with pytest.raises(towerbench.errors.ConfigError):
         TowerArmEnv(reward_type="shaped", queries=queries)
+
+
+# ------------------------------------------------------------------ API probes: each misuse gives a clear error
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_use_after_close_raises_closed_env_error(env_id: str, queries: list[Query] | None) -> None:
+    from gymnasium.error import ClosedEnvironmentError
+
+    env = _make(env_id, queries, render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    env.close()
+    env.close()  # a second close is a no-op
+    calls = {
+        "step": lambda: env.step(env.action_space.sample()),
+        "reset": lambda: env.reset(seed=0),
+        "render": env.render,
+        "planning_problem": lambda: env.unwrapped.planning_problem("joint"),
+    }
+    for method, call in calls.items():
+        with pytest.raises(ClosedEnvironmentError, match=rf"{method}\(\) called on a closed") as caught:
+            call()
+        assert isinstance(caught.value, towerbench.errors.TowerbenchError)
+
+
+@pytest.mark.parametrize("size", [{"width": 0}, {"height": 0}, {"width": -4}, {"height": 2.5}, {"width": True}])
+def test_bad_render_size_rejected_at_construction(size: dict, queries: list[Query] | None) -> None:
+    name, value = next(iter(size.items()))
+    with pytest.raises(towerbench.errors.ConfigError, match=rf"render {name} must be a positive integer.*{value!r}"):
+        TowerArmEnv(render_mode="rgb_array", queries=queries, **size)
+
+
+def test_small_render_size_renders(queries: list[Query] | None) -> None:
+    env = _make("TowerArm-v0", queries, render_mode="rgb_array", width=np.int64(8), height=1)
+    try:
+        env.reset(seed=0)
+        assert env.render().shape == (1, 8, 3)
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize(
+    ("weights", "match"),
+    [
+        ({"progress": float("nan")}, "progress must be finite"),
+        ({"collision": float("inf")}, "collision must be finite"),
+        ({"action": -1.0}, "action must be finite and >= 0"),
+        ({"success": "5"}, "success must be a number"),
+        ({"singularity_threshold": 0.0}, "singularity_threshold must be > 0"),
+        ({"progres": 1.0}, r"unknown reward weight\(s\) \['progres'\]; known: progress, success"),
+    ],
+)
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_bad_reward_weights_rejected_at_construction(env_id: str, weights: dict, match: str) -> None:
+    with pytest.raises(towerbench.errors.ConfigError, match=match):
+        gym.make(env_id, reward_weights=weights)
+
+
+def test_reward_weights_are_used(queries: list[Query] | None) -> None:
+    """Scaling every dense weight scales the dense reward: the weights reach the reward, as floats."""
+    base = {"progress": 10.0, "success": 5.0, "collision": 5.0, "singularity": 0.1, "action": 0.01}
+    r = []
+    for scale in (1, 3):
+        env = _make("TowerArm-v0", queries, reward_weights={k: np.float32(v * scale) for k, v in base.items()})
+        try:
+            env.reset(seed=0, options={"query": 0})
+            assert all(type(getattr(env.unwrapped.weights, k)) is float for k in base)
+            r.append(env.step(np.full(6, 0.5, np.float32))[1])
+        finally:
+            env.close()
+    assert r[0] != 0.0 and r[1] == pytest.approx(3 * r[0], rel=1e-5)
+
+
+@pytest.mark.parametrize(
+    "kw", [{"dt": "fast"}, {"max_delta": float("nan")}, {"goal_tolerance": 0}, {"clearance_cap": -1}]
+)
+def test_bad_numeric_arguments_rejected(kw: dict, queries: list[Query] | None) -> None:
+    name = next(iter(kw))
+    with pytest.raises(towerbench.errors.ConfigError, match=rf"{name} must be a positive finite number"):
+        TowerArmEnv(queries=queries, **kw)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_reset_options_validated(env_id: str, queries: list[Query] | None) -> None:
+    env = _make(env_id, queries)
+    try:
+        with pytest.raises(
+            towerbench.errors.ConfigError, match=r"unknown reset option\(s\) \['qurey'\]; supported: query"
+        ):
+            env.reset(options={"qurey": 1})
+        with pytest.raises(towerbench.errors.ConfigError, match=rf"region is fixed.*make a new env.*{env_id}"):
+            env.reset(options={"region": 3})
+        with pytest.raises(towerbench.errors.ConfigError, match="reset options must be a dict"):
+            env.reset(options=[("query", 1)])  # type: ignore[arg-type]
+        for bad in (-1, 1.0, True, "0"):
+            with pytest.raises(towerbench.errors.QueryError, match=r"options\['query'\]"):
+                env.reset(options={"query": bad})
+        # the documented key: an index picks the query, None draws one under the seed as without options
+        _, info = env.reset(options={"query": 2})
+        assert info["query"] == 2 and info["query_id"] == env.unwrapped.queries[2].id
+        a, info_a = env.reset(seed=5, options={"query": None})
+        b, info_b = env.reset(seed=5)
+        assert info_a["query"] == info_b["query"] and np.array_equal(_flat(a), _flat(b))
+    finally:
+        env.close()

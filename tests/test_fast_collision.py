@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
+import os
 import subprocess
 import sys
-import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -206,17 +208,59 @@ def test_full_tower_scene_and_workers_without_pybullet():
     assert np.all(b | ~a)
 
 
-def test_compile_time_with_cache():
-    code = (
-        "import time; t = time.perf_counter();"
-        "import numpy as np; from towerbench.collision import FastChecker, region_scene;"
-        "fc = FastChecker(region_scene(3)); q = np.zeros((2, 6));"
-        "fc.in_collision_batch(q); fc.edge_free(q); fc.min_distance_batch(q);"
-        "print(time.perf_counter() - t)"
-    )
-    for _ in range(2):  # the first run may populate the numba cache
-        t0 = time.perf_counter()
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-        wall = time.perf_counter() - t0
-    assert float(out.stdout.strip().splitlines()[-1]) < 15.0, out.stdout
-    assert wall < 30.0
+#: Run in a fresh process with an empty numba cache: warm up, then one timed trial (region 2, query 0).
+_COLD_TRIAL = """
+import json
+from towerbench import kernels
+kernels.warm_up()
+after_warm = {k: len(d.signatures) for k, d in kernels.dispatchers().items()}
+uncovered = [k for k, d in kernels.dispatchers().items()
+             if not d.signatures and d.targetoptions.get("inline") != "always"]
+from towerbench.planner import Budget, make_planner
+from towerbench.problem import make_problem
+problem = make_problem(region=2, query=0, space="task")
+result = make_planner("bbirrt").solve(problem, Budget(time_limit=2.0), 0)
+after_solve = {k: len(d.signatures) for k, d in kernels.dispatchers().items()}
+new = {k: after_solve[k] - after_warm[k] for k in after_solve if after_solve[k] != after_warm[k]}
+print(json.dumps({"success": bool(result.success), "status": str(result.status), "new": new,
+                  "uncovered": uncovered, "n_kernels": len(after_warm)}))
+"""
+
+#: Run in a second process on the cache the first one filled: which kernels compiled instead of loading.
+_WARM_CACHE = """
+import json
+from towerbench import kernels
+kernels.warm_up()
+stats = {k: d.stats for k, d in kernels.dispatchers().items()}
+print(json.dumps({"misses": [k for k, s in stats.items() if sum(s.cache_misses.values())],
+                  "hits": sum(sum(s.cache_hits.values()) for s in stats.values())}))
+"""
+
+
+def _run_json(code: str, cache_dir: Path) -> dict:
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache_dir)}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=False)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def cold_cache(tmp_path_factory):
+    """``(result of the cold trial, its numba cache dir)``: one fresh process, empty cache."""
+    cache = tmp_path_factory.mktemp("numba_cache")
+    return _run_json(_COLD_TRIAL, cache), cache
+
+
+def test_cold_cache_first_trial_succeeds_and_compiles_nothing_after_warm_up(cold_cache):
+    res, _ = cold_cache
+    assert res["n_kernels"] >= 20  # the dispatcher scan found the kernel modules
+    assert res["uncovered"] == [], f"warm_up() does not compile {res['uncovered']}"
+    assert res["new"] == {}, f"kernels compiled during the trial, after warm_up(): {res['new']}"
+    assert res["success"], res["status"]
+
+
+def test_second_process_loads_every_kernel_from_the_cache(cold_cache):
+    _, cache = cold_cache
+    res = _run_json(_WARM_CACHE, cache)
+    assert res["misses"] == [], f"compiled again instead of loading from the numba cache: {res['misses']}"
+    assert res["hits"] > 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import math
@@ -15,10 +16,13 @@ import pytest
 from scipy import stats as sps
 
 from towerbench.bench import leaderboard as lb
-from towerbench.bench import paper, stats
-from towerbench.bench.plots import step_best_cost
+from towerbench.bench import leaderboard_data as data
+from towerbench.bench import leaderboard_tables as tables
+from towerbench.bench import paper, plots, stats
+from towerbench.bench import results as store
 from towerbench.bench.schema import TRIAL_SCHEMA
 from towerbench.cli import main as cli_main
+from towerbench.errors import ConfigError
 
 PLANNERS = ("ompl_rrt_connect", "bbirrt", "zz_custom", "rrt_star_connect", "ompl_prm_star")
 REGIONS = (1, 2)
@@ -27,9 +31,7 @@ RUNS = 4
 N_BOOT = 300  # fewer resamples keep the tests fast; the CLI default is 2000
 
 
-def synthetic_record(
-    rng: np.random.Generator, planner: str, region: int, query: int, run: int
-) -> dict[str, Any]:
+def synthetic_record(rng: np.random.Generator, planner: str, region: int, query: int, run: int) -> dict[str, Any]:
     """One schema-valid trial record with random but seeded numbers."""
     speed = {"bbirrt": 0.3, "rrt_star_connect": 0.6}.get(planner, 0.5)
     success = bool(rng.random() < (0.95 if planner == "bbirrt" else 0.75))
@@ -46,9 +48,12 @@ def synthetic_record(
             progress.append([tk, c])
             c = max(cost, c * 0.8)
         progress.insert(0, [first, cost * 1.6])
+    params = {"step": 0.05, "range": 0.1 * region}
+    key = json.dumps([planner, params, region, query, run], sort_keys=True)
     return {
+        "trial_id": hashlib.sha256(key.encode()).hexdigest(),
         "planner": planner,
-        "planner_params": {"step": 0.05, "range": 0.1 * region},
+        "planner_params": params,
         "region": region,
         "query": query,
         "query_name": f"r{region}q{query}",
@@ -93,7 +98,7 @@ def write_fixture(root: Path, seed: int = 7) -> list[dict[str, Any]]:
     a.mkdir(parents=True)
     b.mkdir(parents=True)
     half = len(recs) // 2
-    stale = dict(recs[0], time_s=999.0)  # duplicate key in the earlier directory: must be replaced
+    stale = dict(recs[0], time_s=999.0)  # same trial_id in the earlier directory: must be replaced
     lines_a = [json.dumps(x) for x in [stale, *recs[1:half]]]
     lines_a.append(json.dumps({"planner": "bbirrt"}))  # schema-invalid
     (a / "results.jsonl").write_text("\n".join(lines_a) + "\n")
@@ -108,9 +113,7 @@ def fixture_dir(tmp_path: Path) -> tuple[Path, list[dict[str, Any]]]:
 
 
 @pytest.fixture()
-def board(
-    fixture_dir: tuple[Path, list[dict[str, Any]]], tmp_path: Path
-) -> tuple[Path, list[dict[str, Any]]]:
+def board(fixture_dir: tuple[Path, list[dict[str, Any]]], tmp_path: Path) -> tuple[Path, list[dict[str, Any]]]:
     results, recs = fixture_dir
     out = tmp_path / "board"
     lb.write_leaderboard(results, out, n_boot=N_BOOT, command="towerbench leaderboard results=R out=O")
@@ -137,21 +140,21 @@ def test_fixture_records_are_schema_valid() -> None:
 
 def test_load_dedups_skips_invalid_and_later_wins(fixture_dir: tuple[Path, list[dict[str, Any]]]) -> None:
     results, recs = fixture_dir
-    loaded = lb.load_results(results)
+    loaded = data.load_results(results)
     assert len(loaded.records) == len(recs) == len(PLANNERS) * len(REGIONS) * QUERIES * RUNS
     assert loaded.n_invalid == 2 and loaded.n_duplicates == 1
     assert loaded.files == ["multirun/2026-01-01/0/results.jsonl", "multirun/2026-01-02/0/results.jsonl"]
-    first = next(r for r in loaded.records if lb.trial_key(r) == lb.trial_key(recs[0]))
+    first = next(r for r in loaded.records if r["trial_id"] == recs[0]["trial_id"])
     assert first["time_s"] == recs[0]["time_s"] != 999.0
-    assert len({lb.trial_key(r) for r in loaded.records}) == len(loaded.records)
+    assert len({data.trial_id(r) for r in loaded.records}) == len(loaded.records)
 
 
 def test_load_errors(tmp_path: Path) -> None:
-    with pytest.raises(lb.ConfigError, match="does not exist"):
-        lb.load_results(tmp_path / "nope")
+    with pytest.raises(ConfigError, match="does not exist"):
+        data.load_results(tmp_path / "nope")
     (tmp_path / "empty").mkdir()
-    with pytest.raises(lb.ConfigError, match="no valid trial records"):
-        lb.load_results(tmp_path / "empty")
+    with pytest.raises(ConfigError, match="no valid trial records"):
+        data.load_results(tmp_path / "empty")
 
 
 def test_files_and_structure(board: tuple[Path, list[dict[str, Any]]]) -> None:
@@ -165,7 +168,7 @@ def test_files_and_structure(board: tuple[Path, list[dict[str, Any]]]) -> None:
     for r in REGIONS:
         header, rows = md_table(out / f"region{r}.md")
         assert header[:6] == ["Algorithm", "Time (s)", "SD (s)", "Cost (cm)", "SD", "SR (%)"]
-        assert [h for h, _ in lb.MD_COLUMNS] == header
+        assert [h for h, _ in tables.MD_COLUMNS] == header
         assert all(len(row) == len(header) for row in rows)
         col = {h: i for i, h in enumerate(header)}
         planners = [row[col["Planner"]].strip("`") for row in rows]
@@ -226,9 +229,7 @@ def test_numbers_recomputed_from_records(board: tuple[Path, list[dict[str, Any]]
             # bootstrap CI: recomputed the documented way (fresh default_rng(0), percentile)
             idx = np.random.default_rng(0).integers(0, len(t), (N_BOOT, len(t)))
             lo, hi = np.quantile(t[idx].mean(axis=1), [0.025, 0.975])
-            assert math.isclose(float(row["time_ci_low_s"]), lo) and math.isclose(
-                float(row["time_ci_high_s"]), hi
-            )
+            assert math.isclose(float(row["time_ci_low_s"]), lo) and math.isclose(float(row["time_ci_high_s"]), hi)
             assert float(row["time_ci_low_s"]) <= t.mean() <= float(row["time_ci_high_s"])
             if row["planner"] == "bbirrt":
                 assert row["p_time_vs_reference"] == "" == row["p_cost_vs_reference"]
@@ -246,9 +247,7 @@ def test_numbers_recomputed_from_records(board: tuple[Path, list[dict[str, Any]]
             assert md[col["Time 95 % CI (s)"]] == f"[{lo:.3f}, {hi:.3f}]"
 
 
-def test_regeneration_is_byte_identical(
-    fixture_dir: tuple[Path, list[dict[str, Any]]], tmp_path: Path
-) -> None:
+def test_regeneration_is_byte_identical(fixture_dir: tuple[Path, list[dict[str, Any]]], tmp_path: Path) -> None:
     results, _ = fixture_dir
     texts = []
     for _ in range(2):
@@ -258,9 +257,7 @@ def test_regeneration_is_byte_identical(
     assert texts[0] == texts[1] and len(texts[0]) == 2 * len(REGIONS) + 2
 
 
-def test_cli(
-    fixture_dir: tuple[Path, list[dict[str, Any]]], tmp_path: Path, capsys: pytest.CaptureFixture
-) -> None:
+def test_cli(fixture_dir: tuple[Path, list[dict[str, Any]]], tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     results, _ = fixture_dir
     out = tmp_path / "cli"
     assert cli_main(["leaderboard", f"results={results}", f"out={out}", "plots=false", "n_boot=50"]) == 0
@@ -282,9 +279,7 @@ def test_stats_helpers() -> None:
     assert math.isnan(stats.mean([])) and math.isnan(stats.sample_sd([1.0]))
     lo, hi = stats.bootstrap_mean_ci(x, np.random.default_rng(0), 2000)
     assert 1.0 < lo < 2.5 < hi < 4.0
-    assert stats.bootstrap_mean_ci(x, np.random.default_rng(0)) == stats.bootstrap_mean_ci(
-        x, np.random.default_rng(0)
-    )
+    assert stats.bootstrap_mean_ci(x, np.random.default_rng(0)) == stats.bootstrap_mean_ci(x, np.random.default_rng(0))
     assert stats.bootstrap_mean_ci([5.0], np.random.default_rng(0)) == (5.0, 5.0)
     assert all(math.isnan(v) for v in stats.bootstrap_mean_ci([], np.random.default_rng(0)))
     rng = np.random.default_rng(3)
@@ -297,9 +292,9 @@ def test_stats_helpers() -> None:
 
 def test_step_best_cost() -> None:
     grid = np.array([0.5, 1.0, 1.5, 2.5, 4.0])
-    got = step_best_cost([[1.0, 10.0], [2.0, 12.0], [3.0, 7.0]], grid)
+    got = plots.step_best_cost([[1.0, 10.0], [2.0, 12.0], [3.0, 7.0]], grid)
     assert got.tolist() == [math.inf, 10.0, 10.0, 10.0, 7.0]  # running minimum, step after each time
-    assert np.isinf(step_best_cost([], grid)).all()
+    assert np.isinf(plots.step_best_cost([], grid)).all()
 
 
 def test_paper_numbers_and_mapping() -> None:
@@ -317,16 +312,140 @@ def test_paper_numbers_and_mapping() -> None:
 
 
 def test_execution_summary_counts_planning_failures_as_failed_executions() -> None:
-    from towerbench.bench.leaderboard import execution_summary
-
     trials = [
         {"execute": True, "success": True, "executed": True, "execution_reason": "ok"},
         {"execute": True, "success": True, "executed": False, "execution_reason": "singular"},
         {"execute": True, "success": False, "executed": None, "execution_reason": None},
         {"execute": False, "success": True, "executed": None, "execution_reason": None},  # not an execution run
     ]
-    s = execution_summary(trials)
+    s = tables.execution_summary(trials)
     assert s["execution_trials"] == 3
     assert s["execution_pct"] == pytest.approx(100 / 3)
     assert s["execution_reasons"] == {"ok": 1, "singular": 1}
-    assert math.isnan(execution_summary(trials[3:])["execution_pct"])
+    assert math.isnan(tables.execution_summary(trials[3:])["execution_pct"])
+
+
+# --------------------------------------------------------------------------- rows are variants
+REPO = Path(__file__).resolve().parents[1]
+
+
+def write_results(path: Path, recs: list[dict[str, Any]]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("".join(json.dumps(r) + "\n" for r in recs))
+
+
+def sweep_records(rng: np.random.Generator, planner: str, params: dict[str, Any], **kw: Any) -> list[dict[str, Any]]:
+    """One setting's trials in region 2 (6 trials), with identities that include the setting."""
+    out = []
+    for q in range(3):
+        for k in range(2):
+            rec = synthetic_record(rng, planner, 2, q, k)
+            rec.update(planner_params=params, time_limit=2.0, **kw)
+            key = json.dumps([planner, params, q, k, sorted(kw.items())], sort_keys=True)
+            rec["trial_id"] = hashlib.sha256(key.encode()).hexdigest()
+            out.append(rec)
+    return out
+
+
+def test_a_sweep_gives_one_labelled_row_per_setting(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    rng = np.random.default_rng(11)
+    base = {"eta": 0.05, "refine_iterations": 0}
+    sets = {ri: sweep_records(rng, "bbirrt", {**base, "refine_iterations": ri}) for ri in (40, 5)}
+    other = sweep_records(rng, "rrt_star_connect", {"eta": 0.05})
+    write_results(tmp_path / "r" / "0" / "results.jsonl", sets[40] + other)
+    write_results(tmp_path / "r" / "1" / "results.jsonl", sets[5])
+    legends: list[list[str]] = []
+    real_box = plots.box_plot
+    monkeypatch.setattr(plots, "box_plot", lambda d, *a: legends.append(list(d)) or real_box(d, *a))
+    out = tmp_path / "board"
+    lb.write_leaderboard(tmp_path / "r", out, n_boot=N_BOOT, command="c")
+
+    rows = read_csv(out / "region2.csv")
+    want = ["BBI-RRT* Connect [refine_iterations=5]", "BBI-RRT* Connect [refine_iterations=40]", "RRT* Connect"]
+    assert [r["algorithm"] for r in rows] == want  # numeric order of the setting, not string order
+    assert [r["planner"] for r in rows] == ["bbirrt", "bbirrt", "rrt_star_connect"]
+    for row, trials in zip(rows, [sets[5], sets[40], other], strict=True):
+        assert int(row["trials"]) == len(trials) == 6
+        assert float(row["time_mean_s"]) == pytest.approx(np.mean([t["time_s"] for t in trials]), rel=1e-12)
+    header, md_rows = md_table(out / "region2.md")
+    col = {h: i for i, h in enumerate(header)}
+    labels = ["bbirrt [refine_iterations=5]", "bbirrt [refine_iterations=40]", "rrt_star_connect"]
+    assert [r[col["Planner"]].strip("`") for r in md_rows] == labels
+    # two settings of the reference planner under the same budget: no arbitrary reference for the rank tests
+    assert md_rows[2][col["p time vs BBI"]] == "n/a" and md_rows[0][col["p time vs BBI"]] == "—"
+    text = (out / "region2.md").read_text()
+    assert "- Trials: 18 (2 planners; deduplicated by trial identity)" in text
+    assert "0 duplicates dropped" in text
+    assert legends == [labels, labels]  # the plots show the same rows under the same labels
+
+
+def test_reference_row_matches_the_budget(tmp_path: Path) -> None:
+    """A bbirrt budget sweep: each other row is tested against the bbirrt row with its own time limit."""
+    rng = np.random.default_rng(12)
+    recs = []
+    for tl in (1.0, 2.0):
+        recs += sweep_records(rng, "bbirrt", {"eta": 0.05}, time_limit=tl)
+    recs += sweep_records(rng, "ompl_rrt_connect", {}, time_limit=2.0)
+    write_results(tmp_path / "r" / "results.jsonl", recs)
+    loaded = data.load_results(tmp_path / "r")
+    rows = tables.region_rows(2, data.group_trials(loaded.records)[2], n_boot=N_BOOT)
+    assert [r["label"] for r in rows] == ["bbirrt [time_limit=1.0]", "bbirrt [time_limit=2.0]", "ompl_rrt_connect"]
+    ref = [t for t in recs if t["planner"] == "bbirrt" and t["time_limit"] == 2.0]
+    mine = [t for t in recs if t["planner"] == "ompl_rrt_connect"]
+    p = sps.mannwhitneyu([t["time_s"] for t in mine], [t["time_s"] for t in ref], alternative="two-sided").pvalue
+    assert rows[2]["p_time_vs_reference"] == pytest.approx(p)
+
+
+def test_the_same_trial_in_two_files_counts_once(tmp_path: Path) -> None:
+    rng = np.random.default_rng(13)
+    recs = sweep_records(rng, "bbirrt", {"eta": 0.05})
+    write_results(tmp_path / "r" / "a" / "results.jsonl", recs)
+    write_results(tmp_path / "r" / "b" / "results.jsonl", [dict(r, time_s=r["time_s"] + 1.0) for r in recs])
+    loaded = data.load_results(tmp_path / "r")
+    assert len(loaded.records) == len(recs) and loaded.n_duplicates == len(recs)
+    assert [r["time_s"] for r in loaded.records] == [r["time_s"] + 1.0 for r in recs]  # the later file wins
+    rows = tables.region_rows(2, data.group_trials(loaded.records)[2], n_boot=N_BOOT)
+    assert len(rows) == 1 and rows[0]["trials"] == len(recs) and rows[0]["label"] == "bbirrt"
+
+
+def test_trials_of_two_code_versions_are_two_rows(tmp_path: Path) -> None:
+    """Same planner, query, run and seed but another commit: a different trial, kept and shown apart."""
+    rng = np.random.default_rng(14)
+    old = sweep_records(rng, "bbirrt", {"eta": 0.05}, code_commit="a" * 40)
+    new = sweep_records(rng, "bbirrt", {"eta": 0.05}, code_commit="b" * 40)
+    write_results(tmp_path / "r" / "results.jsonl", old + new)
+    loaded = data.load_results(tmp_path / "r")
+    assert len(loaded.records) == 12 and loaded.n_duplicates == 0
+    rows = tables.region_rows(2, data.group_trials(loaded.records)[2], n_boot=N_BOOT)
+    assert [r["label"] for r in rows] == [f"bbirrt [code_commit={'a' * 40}]", f"bbirrt [code_commit={'b' * 40}]"]
+    assert [r["trials"] for r in rows] == [6, 6]
+
+
+@pytest.mark.skipif(not hasattr(store, "trial_identity"), reason="results.trial_identity does not exist yet")
+def test_records_without_trial_id_get_their_identity_from_the_fields(tmp_path: Path) -> None:
+    rng = np.random.default_rng(15)
+    recs = sweep_records(rng, "bbirrt", {"eta": 0.05})
+    for r in recs:
+        del r["trial_id"]  # as written before identities existed
+    rerun = [dict(r, time_s=r["time_s"] + 1.0) for r in recs]  # same fields, another outcome: same trial
+    longer = [dict(r, time_limit=5.0) for r in recs]  # another budget: another trial
+    write_results(tmp_path / "r" / "a" / "results.jsonl", recs)
+    write_results(tmp_path / "r" / "b" / "results.jsonl", rerun + longer)
+    loaded = data.load_results(tmp_path / "r")
+    assert loaded.n_duplicates == len(recs) and len(loaded.records) == 2 * len(recs)
+    assert {data.trial_id(r) for r in loaded.records} == {store.trial_identity(r) for r in rerun + longer}
+    rows = tables.region_rows(2, data.group_trials(loaded.records)[2], n_boot=N_BOOT)
+    assert [(r["label"], r["trials"]) for r in rows] == [("bbirrt [time_limit=2.0]", 6), ("bbirrt [time_limit=5.0]", 6)]
+
+
+COMMITTED = ["index.md", "leaderboard.csv", *(f"region{r}.{ext}" for r in (1, 2, 3) for ext in ("md", "csv"))]
+
+
+@pytest.mark.skipif(not hasattr(store, "trial_identity"), reason="results.trial_identity does not exist yet")
+def test_the_committed_leaderboard_regenerates_byte_identically(tmp_path: Path) -> None:
+    """The command in leaderboard/README.md, run on the committed results, reproduces the committed tables."""
+    out = tmp_path / "leaderboard"
+    command = "towerbench leaderboard results=leaderboard/results out=leaderboard"
+    lb.write_leaderboard(REPO / "leaderboard" / "results", out, command=command)
+    for name in COMMITTED:
+        assert (out / name).read_bytes() == (REPO / "leaderboard" / name).read_bytes(), name

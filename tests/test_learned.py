@@ -17,13 +17,14 @@ from towerbench.planners.learned_model import (
     to_frame,
 )
 
-from towerbench.bench.train_sampler import query_split, train_sampler
 from towerbench.errors import AssetError, ConfigError, InvalidStateError
 from towerbench.planner import Budget
 from towerbench.problem import make_problem
 from towerbench.queries import load_queries
+from towerbench.queries import split_queries as query_split
 from towerbench.resources import conf_dir
 from towerbench.testing import ToyProblem
+from towerbench.training.sampler import train_sampler
 from towerbench.world import World
 
 
@@ -121,7 +122,7 @@ def test_model_samples_follow_the_mixture() -> None:
     planner = LearnedSamplerRRTConnect(lam=1.0)
     planner._model = m
     prob = ToyProblem(start=np.array([0.1, 0.5, 0.5]), goal=np.array([0.9, 0.5, 0.5]))
-    sample = planner._free_sampler(prob)
+    sample = planner._free_sampler(prob, Budget(time_limit=60.0).deadline())
     xs = np.array([sample(np.random.default_rng(i)) for i in range(200)])
     # x = 0.5 of the way, y = 0.3·0.8 along up × x = (0, 1, 0) ... here up × ex = (0, 1, 0)
     assert np.allclose(xs.mean(axis=0), [0.5, 0.5 + 0.24, 0.5], atol=0.01)
@@ -131,8 +132,12 @@ def test_config_matches_defaults_and_bad_lam_raises() -> None:
     cfg = yaml.safe_load((conf_dir() / "planner" / "learned.yaml").read_text())
     assert cfg["name"] == "learned" == LearnedSamplerRRTConnect.name
     assert cfg["params"] == LearnedSamplerRRTConnect.defaults
-    with pytest.raises(ConfigError):
+    with pytest.raises(ConfigError, match=r"planner learned: parameter lam=1\.5 is out of range"):
         LearnedSamplerRRTConnect(lam=1.5)
+    with pytest.raises(ConfigError, match=r"parameter max_redraws=2\.0 has type float"):
+        LearnedSamplerRRTConnect(max_redraws=2.0)
+    with pytest.raises(ConfigError, match=r"parameter region=True has type bool"):
+        LearnedSamplerRRTConnect(region=True)
 
 
 # ---------------------------------------------------------------------------------------------- tower

@@ -59,8 +59,8 @@ def records() -> list[dict]:
         record("bbirrt", 0, 1, False, "timeout"),
         record("bbirrt", 1, 0, False, "invalid_start"),
         record("rrt_star_connect", 0, 0, True, "exact", planner_params={}),
-        record("rrt_star_connect", 0, 1, False, "dense_check_failed", progress=[]),
-        record("rrt_star_connect", 1, 0, False, "approximate"),
+        record("rrt_star_connect", 0, 1, False, "dense_check_failed", planner_params={}, progress=[]),
+        record("rrt_star_connect", 1, 0, False, "approximate", planner_params={}),
     ]
 
 
@@ -78,9 +78,7 @@ def test_ompl_parser_loads_the_log(tmp_path: Path, records: list[dict]) -> None:
         version="towerbench version 0.1.0",
     )
     with parse(log, tmp_path / "b.db") as con:
-        exp = con.execute(
-            "SELECT name, timelimit, hostname, version, region, space, baseseed, setup FROM experiments"
-        )
+        exp = con.execute("SELECT name, timelimit, hostname, version, region, space, baseseed, setup FROM experiments")
         assert exp.fetchall() == [
             ("towerbench_region2_task", 5.0, "testhost", "towerbench 0.1.0", 2, "task", 0, '{"runs": 2}\n')
         ]
@@ -102,6 +100,30 @@ def test_ompl_parser_loads_the_log(tmp_path: Path, records: list[dict]) -> None:
         first = con.execute("SELECT MIN(id) FROM runs").fetchone()[0]
         assert [p[1:] for p in prog if p[0] == first] == [(0.5, 0.9), (1.0, 0.8)]
         assert len({p[0] for p in prog}) == 2  # only the two solved runs have progress
+
+
+def test_a_sweep_gives_one_planner_per_setting(tmp_path: Path) -> None:
+    """Trials of one planner under two settings are two OMPL planners, each with its own parameters."""
+    recs = [
+        record("bbirrt", q, 0, True, "exact", planner_params={"refine_iterations": ri, "step": 0.05})
+        for ri in (40, 0)
+        for q in range(2)
+    ]
+    recs.append(record("rrt_star_connect", 0, 0, True, "exact"))
+    log = write_log(tmp_path / "sweep.log", recs, experiment="sweep", version="towerbench version 0.1.0")
+    with parse(log, tmp_path / "s.db") as con:
+        cfgs = dict(con.execute("SELECT name, settings FROM plannerConfigs").fetchall())
+        assert set(cfgs) == {"bbirrt [refine_iterations=40]", "bbirrt [refine_iterations=0]", "rrt_star_connect"}
+        assert "refine_iterations = 0" in cfgs["bbirrt [refine_iterations=0]"]
+        assert "refine_iterations = 40" in cfgs["bbirrt [refine_iterations=40]"]
+        runs = con.execute(
+            "SELECT p.name, COUNT(*) FROM runs r JOIN plannerConfigs p ON r.plannerid = p.id GROUP BY p.name"
+        ).fetchall()
+        assert dict(runs) == {
+            "bbirrt [refine_iterations=0]": 2,
+            "bbirrt [refine_iterations=40]": 2,
+            "rrt_star_connect": 1,
+        }
 
 
 def test_format_details(records: list[dict]) -> None:

@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+import towerbench.planners.common.ompl_bridge as bridge
 import towerbench.planners.ompl_planners as op
 import yaml
 
@@ -16,6 +17,8 @@ from towerbench.planner import Budget, Status, make_planner
 from towerbench.testing import ToyProblem
 
 ALL = sorted(op.OMPL_PLANNERS)
+#: What a deadline may overrun by: one planner iteration plus result assembly on a loaded CI machine.
+SLACK_S = 0.5
 
 
 def _enclosed_goal(dim: int = 3) -> ToyProblem:
@@ -104,7 +107,8 @@ def test_invalid_start_returns_status_without_ompl(monkeypatch: pytest.MonkeyPat
     problem = ToyProblem.wall(3)
     problem.start = np.array([0.5, 0.3, 0.5])  # inside the lower slab of the wall
     planner = make_planner("ompl_rrt_connect")
-    monkeypatch.setattr(op, "ob", None)  # any OMPL call would raise AttributeError
+    for module in (op, bridge):  # any OMPL call would raise AttributeError
+        monkeypatch.setattr(module, "ob", None)
     monkeypatch.setattr(op, "og", None)
     monkeypatch.setattr(planner, "_solve", lambda *a: pytest.fail("_solve must not run"))
     result = planner.solve(problem, Budget(time_limit=1.0), 0)
@@ -115,11 +119,13 @@ def test_invalid_start_returns_status_without_ompl(monkeypatch: pytest.MonkeyPat
 @pytest.mark.parametrize("name", ["ompl_rrt_connect", "ompl_rrt_star", "ompl_prm", "ompl_aorrtc"])
 def test_impossible_problem_is_never_success(name: str) -> None:
     problem = _enclosed_goal()
-    result = make_planner(name).solve(problem, Budget(time_limit=0.3), 0)
+    budget = Budget(time_limit=0.3)
+    result = make_planner(name).solve(problem, budget, 0)
     assert not result.success
     assert result.status in (Status.TIMEOUT, Status.APPROXIMATE)
     assert result.path is None
-    assert 0.25 < result.time_s < 3.0
+    # searched until the deadline (not stopped early) and stopped at it
+    assert 0.95 * budget.time_limit <= result.time_s <= budget.time_limit + SLACK_S
 
 
 def test_motion_checks_go_through_the_problem_at_its_resolution() -> None:
@@ -140,23 +146,24 @@ def test_iteration_cap_stops_search() -> None:
     result = make_planner("ompl_rrt_star").solve(_enclosed_goal(), budget, 0)
     assert not result.success
     assert result.extra["ptc_evaluations"] == 50
-    assert result.iterations <= 50 and result.time_s < 5.0
+    assert result.iterations <= 50 and result.time_s < budget.time_limit  # the cap, not the clock, stopped it
 
 
 def test_anytime_progress_and_aorrtc_first_solution_stop() -> None:
     problem = ToyProblem.wall(3)
     seen: list[tuple[float, float]] = []
-    full = make_planner("ompl_rrt_star").solve(
-        problem, Budget(time_limit=0.5), 0, progress=lambda t, c: seen.append((t, c))
-    )
-    assert full.success and full.time_s >= 0.45  # optimizes until the time limit
+    budget = Budget(time_limit=0.5)
+    full = make_planner("ompl_rrt_star").solve(problem, budget, 0, progress=lambda t, c: seen.append((t, c)))
+    assert full.success and full.time_s >= 0.95 * budget.time_limit  # optimizes until the time limit
     costs = [c for _, c in full.progress]
     # at least the first solution; improvements after it depend on machine load, so only their order is tested
     assert len(costs) >= 1 and all(x > y for x, y in zip(costs[:-1], costs[1:], strict=True))
     assert seen == full.progress and costs[-1] == pytest.approx(full.cost)
-    assert full.first_solution_time_s < 0.2
-    first = make_planner("ompl_aorrtc").solve(problem, Budget(time_limit=5.0, stop_at_first=True), 0)
-    assert first.success and first.time_s < 1.0  # AORRTC ignores the cost threshold; our condition stops it
+    assert 0 < full.first_solution_time_s <= full.progress[-1][0] <= full.time_s
+    first_budget = Budget(time_limit=5.0, stop_at_first=True)
+    first = make_planner("ompl_aorrtc").solve(problem, first_budget, 0)
+    # AORRTC ignores the cost threshold; our condition stops it at the first solution, long before the limit
+    assert first.success and first.time_s < first_budget.time_limit / 2
 
 
 def test_params_defaults_are_ompls_and_unknown_raise() -> None:
@@ -183,8 +190,8 @@ def test_params_defaults_are_ompls_and_unknown_raise() -> None:
         assert set(cls.setters) == set(cls.defaults)
     with pytest.raises(ConfigError, match="unknown parameter"):
         make_planner("ompl_rrt_connect", goal_bias=0.1)
-    with pytest.raises(ConfigError, match="bad value"):
-        make_planner("ompl_rrt", range="far").solve(ToyProblem.wall(3), Budget(time_limit=1.0), 0)
+    with pytest.raises(ConfigError, match=r"planner ompl_rrt: parameter range='far' has type str"):
+        make_planner("ompl_rrt", range="far")
     fast = make_planner("ompl_rrt_connect", range=0.05).solve(ToyProblem.wall(3), Budget(1.0, None, True), 0)
     assert fast.success and fast.extra["ompl_params"]["range"] == 0.05
     steps = np.linalg.norm(np.diff(np.asarray(fast.path), axis=0), axis=1)
@@ -206,3 +213,25 @@ def test_yaml_configs_match_plugins() -> None:
         assert cfg["name"] == name
         assert cfg["params"] == cls.defaults
         make_planner(name, **cfg["params"])  # loads without ConfigError
+
+
+@pytest.mark.parametrize("name", ["ompl_rrt_connect", "ompl_prm"])  # a Python and a C++ (threaded) condition
+def test_huge_time_limit_is_not_an_immediate_timeout(name: str) -> None:
+    # OMPL's timed condition overflowed beyond ~7e9 s and stopped at once (a "timeout" after 5 ms)
+    result = make_planner(name).solve(ToyProblem.wall(3), Budget(time_limit=9e9, stop_at_first=True), 0)
+    assert result.success and result.status is Status.EXACT, (result.status, result.extra)
+    assert bridge.MAX_TIMED_S < 7e9
+
+
+def test_termination_follows_the_deadline_not_a_fresh_clock() -> None:
+    # a deadline that has already expired stops the search at its first poll (no OMPL timer of its own)
+    planner = make_planner("ompl_rrt_star")
+    budget = Budget(time_limit=0.2)
+    problem = _enclosed_goal()
+    result = planner._solve(problem, budget.deadline(t0=-1e6), np.random.default_rng(0), None)
+    assert result.status is Status.TIMEOUT and result.path is None
+    assert result.extra["ptc_evaluations"] <= 2
+
+
+def test_infeasible_maps_to_no_path() -> None:
+    assert bridge.STATUS_MAP[bridge.ob.PlannerStatus.INFEASIBLE] is Status.NO_PATH

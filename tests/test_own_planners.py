@@ -16,6 +16,8 @@ from towerbench.testing import ToyProblem
 OWN = ["bbirrt", "bas_rrt_star_connect", "rrt_star_connect", "informed_rrt_star", "a_star"]
 SAMPLING = ["bbirrt", "bas_rrt_star_connect", "rrt_star_connect", "informed_rrt_star"]
 WALL_OPT_3D = 2 * math.hypot(0.35, 0.15) + 0.1  # through the hole's lower edge (y = 0.65)
+#: What a deadline may overrun by: one planner iteration plus result assembly on a loaded CI machine.
+SLACK_S = 0.5
 
 
 def _planner(name: str, **params: object):
@@ -32,6 +34,43 @@ def _two_fresh_processes(code: str) -> list[str]:
         subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
         for _ in range(2)
     ]
+
+
+def _enclosed_goal(dim: int = 3) -> ToyProblem:
+    """No path: the goal corner cube [0.82, 1]^dim is sealed by slabs 0.02 thick (4x the check resolution)."""
+    boxes = []
+    for k in range(dim):
+        lo, hi = np.full(dim, 0.8), np.ones(dim)
+        hi[k] = 0.82
+        boxes.append(np.stack([lo, hi]))
+    return ToyProblem(dim, np.full(dim, 0.1), np.full(dim, 0.9), np.array(boxes))
+
+
+def _enclosed_start(dim: int = 3, gap: float = 0.01) -> ToyProblem:
+    """The start sits in a free cube of half-side ``gap`` inside solid walls: no move leaves it."""
+    c = np.full(dim, 0.3)
+    boxes = []
+    for k in range(dim):
+        for side in (-1, 1):
+            lo, hi = np.zeros(dim), np.ones(dim)
+            if side < 0:
+                hi[k] = c[k] - gap
+            else:
+                lo[k] = c[k] + gap
+            boxes.append(np.stack([lo, hi]))
+    return ToyProblem(dim, c, np.full(dim, 0.9), np.array(boxes))
+
+
+def _assert_costs_consistent(tree: Tree) -> None:
+    """Every node's cost-to-come is its parent's plus the edge length; depths and child lists agree."""
+    n = tree.n
+    par = tree.parent[1:n]
+    assert tree.parent[0] == -1 and tree.cost[0] == 0.0 and np.all((par >= 0) & (par < n))
+    edge = np.linalg.norm(tree.x[1:n] - tree.x[par], axis=1)
+    np.testing.assert_allclose(tree.cost[1:n], tree.cost[par] + edge, rtol=0.0, atol=1e-9)
+    np.testing.assert_array_equal(tree.depth[1:n], tree.depth[par] + 1)
+    assert sorted(c for kids in tree.children for c in kids) == list(range(1, n))
+    assert all(tree.parent[c] == i for i, kids in enumerate(tree.children) for c in kids)
 
 
 def _assert_valid_solution(res: PlanResult, prob: ToyProblem) -> None:
@@ -125,23 +164,33 @@ def test_rewiring_never_raises_a_cost(seed: int, monkeypatch: pytest.MonkeyPatch
     prob = ToyProblem(dim, boxes=np.array(boxes))
     if not (prob.is_valid(prob.start) and prob.is_valid(prob.goal)):
         pytest.skip("random obstacle covers start/goal")
-    seen = {"rewires": 0}
+    seen: dict[str, int] = {"rewires": 0}
+    trees: dict[int, Tree] = {}
     original = Tree.rewire
 
     def checked(self: Tree, i: int, new_parent: int, new_cost: float) -> None:
-        before = self.costs.copy()
+        before = float(self.cost[i])
         original(self, i, new_parent, new_cost)
-        assert np.all(self.costs <= before), "a rewire raised a cost"
-        assert self.cost[i] < before[i]
+        # the planner only rewires to a cheaper parent, and the node gets exactly the cost it was given
+        # (Tree.rewire clamps a higher one, which would silently break the cost/edge invariant)
+        assert new_cost < before
+        assert self.cost[i] == pytest.approx(new_cost, abs=1e-12)
+        _assert_costs_consistent(self)
+        trees[id(self)] = self
         seen["rewires"] += 1
 
     monkeypatch.setattr(Tree, "rewire", checked)
     name = ["bbirrt", "rrt_star_connect", "informed_rrt_star"][seed % 3]
-    res = _planner(name).solve(prob, Budget(time_limit=20.0, max_iterations=400), rng)
+    res = _planner(name).solve(prob, Budget(time_limit=60.0, max_iterations=400), rng)
     assert seen["rewires"] > 0
-    # costs-to-come stay consistent with the tree edges
-    for nodes, parents in res.extra["trees"]:
+    # costs-to-come stay consistent with the tree edges after all inserts, rewires and prunes
+    assert sum(res.tree_sizes) > 50
+    for tree in trees.values():
+        _assert_costs_consistent(tree)
+    for (nodes, parents), tree in zip(res.extra["trees"], sorted(trees.values(), key=lambda t: t.n), strict=False):
         assert len(nodes) == len(parents)
+    if res.success:  # the reported cost is the sum of the path's edges
+        assert res.cost == pytest.approx(float(np.linalg.norm(np.diff(res.path, axis=0), axis=1).sum()))
 
 
 @pytest.mark.parametrize("name,dim", [("bbirrt", 3), ("bbirrt", 6), ("informed_rrt_star", 3), ("a_star", 3)])
@@ -173,14 +222,15 @@ def test_bit_identical_in_fresh_processes(name: str, dim: int) -> None:
 def test_informed_phase_improves_cost_with_time_budget(name: str) -> None:
     prob = ToyProblem.wall(3)
     seen: list[tuple[float, float]] = []
-    res = _planner(name).solve(prob, Budget(time_limit=1.5), 3, progress=lambda t, c: seen.append((t, c)))
+    budget = Budget(time_limit=1.5)
+    res = _planner(name).solve(prob, budget, 3, progress=lambda t, c: seen.append((t, c)))
     _assert_valid_solution(res, prob)
     assert seen == res.progress and len(seen) >= 2
     first = res.progress[0][1]
     assert res.cost < first - 1e-6
     assert res.cost < 1.1 * WALL_OPT_3D  # close to the optimum within 1.5 s
     assert res.cost >= WALL_OPT_3D - 1e-6
-    assert res.time_s < 2.5
+    assert budget.time_limit <= res.time_s <= budget.time_limit + SLACK_S  # ran to the deadline, stopped at it
 
 
 def test_a_star_close_to_optimum() -> None:
@@ -227,3 +277,66 @@ def test_default_stop_rule_is_deterministic_in_fresh_processes() -> None:
     outs = _two_fresh_processes(code)
     assert outs[0].startswith("exact ")
     assert outs[0] == outs[1]
+
+
+# ---------------------------------------------------------------------------------------------- deadline
+@pytest.mark.parametrize("name", OWN)
+def test_unsolvable_problem_stops_at_the_deadline(name: str) -> None:
+    budget = Budget(time_limit=0.4)
+    params = {"resolution": 0.004} if name == "a_star" else {}  # a grid too big to exhaust in the budget
+    res = _planner(name, **params).solve(_enclosed_goal(), budget, 0)
+    assert not res.success and res.status is Status.TIMEOUT and res.path is None
+    assert budget.time_limit <= res.time_s <= budget.time_limit + SLACK_S
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        {"step_size": 1e-300},  # legal (> 0) but below the float resolution of the states: no step moves
+        {"bas_max_redraws": 10**9, "bas_phase_iterations": 10**9},  # the beetle cannot move: endless redraws
+    ],
+    ids=["tiny-step", "caged-beetle"],
+)
+def test_bbirrt_that_cannot_progress_stops_at_the_deadline(params: dict) -> None:
+    budget = Budget(time_limit=0.4)
+    res = _planner("bbirrt", **params).solve(_enclosed_start(), budget, 0)
+    assert not res.success and res.status is Status.TIMEOUT
+    assert budget.time_limit <= res.time_s <= budget.time_limit + SLACK_S
+
+
+def test_connect_with_a_zero_step_does_not_spin() -> None:
+    # step_size = 0 is rejected by the spec; forced past it, the greedy Connect loop (which once spun
+    # forever adding nodes in place) adds nothing and the search ends at the deadline
+    planner = _planner("bbirrt")
+    planner.params["step_size"] = 0.0
+    budget = Budget(time_limit=0.3)
+    res = planner.solve(ToyProblem.wall(3), budget, 0)
+    assert res.status is Status.TIMEOUT and res.time_s <= budget.time_limit + SLACK_S
+    assert res.tree_sizes == [1, 1]
+
+
+def test_deadline_expired_before_the_search_returns_at_once() -> None:
+    # the deadline, not a clock of the planner's own, stops every loop: an expired one stops at the first poll
+    for name in SAMPLING:
+        res = _planner(name)._solve(ToyProblem.wall(3), Budget(time_limit=1.0).deadline(t0=-1e6), None, None)
+        assert res.status is Status.TIMEOUT and res.iterations == 0, name
+
+
+def test_a_star_exhausted_grid_is_no_path() -> None:
+    budget = Budget(time_limit=60.0)
+    res = make_planner("a_star", resolution=0.05).solve(_enclosed_goal(), budget, 0)
+    assert res.status is Status.NO_PATH and not res.success and res.path is None
+    assert res.time_s < budget.time_limit  # it proved it, it did not run out of time
+    # every grid vertex reachable from the start was expanded: the free vertices outside the sealed corner
+    shape = res.extra["grid_shape"]
+    assert res.iterations > 0.5 * np.prod(shape)
+    # stopped by the iteration cap instead, the same search is a timeout
+    capped = make_planner("a_star", resolution=0.05).solve(_enclosed_goal(), Budget(60.0, max_iterations=50), 0)
+    assert capped.status is Status.TIMEOUT and capped.iterations == 50
+
+
+def test_a_star_rejects_a_grid_too_fine_to_allocate() -> None:
+    from towerbench.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"planner a_star: parameter resolution=1e-06 gives a grid"):
+        make_planner("a_star", resolution=1e-6).solve(ToyProblem.wall(3), Budget(time_limit=1.0), 0)

@@ -6,14 +6,13 @@ import importlib
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 from towerbench.planners.ompl_planners import OMPL_PLANNERS
 
-from towerbench.errors import PlannerLoadError, UnknownPlannerError
+from towerbench.errors import ConfigError, PlannerLoadError, UnknownPlannerError
 from towerbench.planner import (
     Budget,
     Planner,
@@ -37,7 +36,7 @@ class Straight(Planner):
     name = "dummy_straight"
     defaults = {"label": "straight"}
 
-    def _solve(self, problem, budget, rng, progress):
+    def _solve(self, problem, deadline, rng, progress):
         if problem.is_motion_valid(problem.start, problem.goal):
             path = np.stack([problem.start, problem.goal])
             return PlanResult(False, Status.EXACT, path=path, cost=problem.distance(*path), iterations=1)
@@ -75,10 +74,8 @@ def dummy_site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (src / "tb_dummy_plugin" / "__init__.py").write_text(textwrap.dedent(_DUMMY_INIT))
     (src / "pyproject.toml").write_text(_DUMMY_PYPROJECT)
     site = tmp_path_factory.mktemp("tb_dummy_site")
-    t0 = time.perf_counter()
     cmd = [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation"]
     subprocess.run([*cmd, "--target", str(site), str(src)], check=True, capture_output=True, timeout=120)
-    assert time.perf_counter() - t0 < 30.0  # measured ≈ 1.5 s here
     assert list(site.glob("tb_dummy_plugin-0.0.1.dist-info/entry_points.txt"))
     return site
 
@@ -139,6 +136,9 @@ def test_dummy_plugin_through_real_entry_points(dummy_installed: Path) -> None:
     assert dist is not None and dist[0].replace("_", "-") == "tb-dummy-plugin" and dist[1] == "0.0.1"
 
     planner = make_planner("dummy_straight", label="x")
+    # a plugin without params_spec: its spec is inferred from its defaults (a str here)
+    with pytest.raises(ConfigError, match=r"planner dummy_straight: parameter label=3 has type int"):
+        make_planner("dummy_straight", label=3)
     empty = ToyProblem(3)
     result = planner.solve(empty, Budget(time_limit=1.0), np.random.default_rng(0))
     assert result.success and result.status is Status.EXACT

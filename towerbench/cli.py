@@ -1,29 +1,33 @@
 """The ``towerbench`` console script.
 
-Sub-commands take Hydra-style ``key=value`` overrides::
+Sub-commands take ``key=value`` arguments (typed by YAML rules, parsed by :mod:`towerbench.args`)::
 
     towerbench run planner=bbirrt region=2          # the benchmark (a Hydra app; -m for sweeps)
     towerbench export region=2 out=DIR              # URDFs + scene.json
     towerbench show region=2 [query=0] [out=F.png]  # a picture of the region
     towerbench leaderboard results=DIR [out=DIR]    # tables and plots from results
     towerbench planners                             # list registered planners
+    towerbench <command> --help                     # the command's keys
 
 User errors (unknown region or planner, bad overrides, invalid queries) print one line on stderr and
-exit with status 2, never a traceback.
+exit with status 2, never a traceback. Shell completion (bash)::
+
+    eval "$(towerbench run -sc install=bash)"       # completes commands, and run's groups and keys
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any
 
+from towerbench.args import COMPLETION_FLAGS, REQUIRED, HelpRequested, format_usage, parse_overrides, wants_help
 from towerbench.errors import ConfigError, TowerbenchError
 
 log = logging.getLogger("towerbench")
 
-USAGE = """usage: towerbench <command> [key=value ...]
+USAGE = """usage: towerbench <command> [key=value ...]      (towerbench <command> --help: its keys)
 
 commands:
   run           plan (Hydra app): planner=<name> region=<1|2|3> [space=task|joint] [runs=N] [-m for sweeps]
@@ -40,36 +44,17 @@ commands:
   execute       region=1 query=<test_a|test_b|k> planner=<name>: plan, then execute in simulation
 """
 
-
-def parse_overrides(args: Sequence[str], allowed: dict[str, Any]) -> dict[str, Any]:
-    """Parse ``key=value`` arguments (values typed by YAML rules) against allowed keys with defaults."""
-    from omegaconf import OmegaConf
-    from omegaconf.errors import OmegaConfBaseException
-
-    bad = [a for a in args if "=" not in a or a.startswith("=")]
-    if bad:
-        raise ConfigError(f"malformed argument(s) {bad}: expected key=value")
-    try:
-        given = OmegaConf.to_container(OmegaConf.from_dotlist(list(args)))
-    except OmegaConfBaseException as err:
-        raise ConfigError(f"malformed overrides: {err}") from err
-    unknown = set(given) - set(allowed)
-    if unknown:
-        raise ConfigError(f"unknown key(s) {sorted(unknown)}; allowed: {sorted(allowed)}")
-    out = {**allowed, **given}
-    missing = [k for k, v in out.items() if v is _REQUIRED]
-    if missing:
-        raise ConfigError(f"missing required key(s): {missing}")
-    return out
-
-
-_REQUIRED = object()
+#: The keys (and defaults) of the sub-commands implemented here.
+EXPORT_ARGS = {"region": 2, "out": REQUIRED, "climb": None, "margin": 0.005}
+SHOW_ARGS = {"region": 2, "query": 0, "out": None, "width": 640, "height": 480}
+GEN_QUERIES_ARGS = {"region": REQUIRED, "n": 24, "seed": 0}
+PLANNERS_ARGS: dict[str, object] = {}
 
 
 def _cmd_export(args: Sequence[str]) -> int:
     from towerbench.export import export_region
 
-    o = parse_overrides(args, {"region": 2, "out": _REQUIRED, "climb": None, "margin": 0.005})
+    o = parse_overrides(args, EXPORT_ARGS, command="export")
     path = export_region(o["region"], o["out"], margin=float(o["margin"]), climb=o["climb"])
     print(f"wrote {path.parent}/tower.urdf, robot.urdf, {path.name}")
     return 0
@@ -78,7 +63,7 @@ def _cmd_export(args: Sequence[str]) -> int:
 def _cmd_show(args: Sequence[str]) -> int:
     from towerbench.render import render_region
 
-    o = parse_overrides(args, {"region": 2, "query": 0, "out": None, "width": 640, "height": 480})
+    o = parse_overrides(args, SHOW_ARGS, command="show")
     out = o["out"] or f"towerbench_region{o['region']}.png"
     path = render_region(o["region"], int(o["query"]), out, width=int(o["width"]), height=int(o["height"]))
     print(f"wrote {path}")
@@ -88,7 +73,7 @@ def _cmd_show(args: Sequence[str]) -> int:
 def _cmd_gen_queries(args: Sequence[str]) -> int:
     from towerbench.query_gen import generate_and_save
 
-    o = parse_overrides(args, {"region": _REQUIRED, "n": 24, "seed": 0})
+    o = parse_overrides(args, GEN_QUERIES_ARGS, command="gen-queries")
     path = generate_and_save(int(o["region"]), n=int(o["n"]), seed=int(o["seed"]))
     print(f"wrote {path}")
     return 0
@@ -97,7 +82,7 @@ def _cmd_gen_queries(args: Sequence[str]) -> int:
 def _cmd_planners(args: Sequence[str]) -> int:
     from towerbench.planner import available_planners
 
-    parse_overrides(args, {})
+    parse_overrides(args, PLANNERS_ARGS, command="planners")
     print("\n".join(available_planners()))
     return 0
 
@@ -134,23 +119,95 @@ COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "leaderboard": _cmd_leaderboard,
     "gen-queries": _cmd_gen_queries,
     "planners": _cmd_planners,
-    "train": _cmd_optional("towerbench.envs.train", "train_main"),
+    "train": _cmd_optional("towerbench.training.sb3", "train_main"),
     "perf": _cmd_optional("towerbench.bench.perf", "perf_main"),
-    "train-sampler": _cmd_optional("towerbench.bench.train_sampler", "train_sampler_main"),
-    "eval-sampler": _cmd_optional("towerbench.bench.train_sampler", "evaluate_main"),
+    "train-sampler": _cmd_optional("towerbench.training.sampler", "train_sampler_main"),
+    "eval-sampler": _cmd_optional("towerbench.training.sampler", "evaluate_main"),
     "register": _cmd_optional("towerbench.twin.cli", "register_main"),
     "execute": _cmd_optional("towerbench.twin.cli", "execute_main"),
 }
 
 
+def _summary(cmd: str) -> str:
+    """The one-line description of ``cmd`` in :data:`USAGE`."""
+    for line in USAGE.splitlines():
+        name, _, text = line.strip().partition(" ")
+        if name == cmd:
+            return text.strip()
+    return ""
+
+
+def _config_file_help(cmd: str, name: str) -> str:
+    from towerbench.resources import conf_dir
+
+    text = (conf_dir() / name).read_text(encoding="utf-8")
+    return f"usage: towerbench {cmd} [key=value ...]   (Hydra overrides of conf/{name})\n\n{text}"
+
+
+def _perf_help() -> str:
+    from towerbench.bench.perf import DEFAULTS
+
+    return format_usage("perf", DEFAULTS)
+
+
+def command_help(cmd: str) -> str:
+    """The ``--help`` text of sub-command ``cmd`` (not ``run``, which Hydra answers).
+
+    Commands that read their arguments with :func:`~towerbench.args.parse_overrides` are asked for
+    their keys (they raise :class:`~towerbench.args.HelpRequested` before doing anything); ``train``
+    shows its Hydra config and ``perf`` its defaults. A command whose optional part is missing still
+    answers, with its summary line.
+    """
+    head = _summary(cmd)
+    try:
+        if cmd == "train":
+            return _config_file_help(cmd, "train.yaml")
+        if cmd == "perf":
+            return _perf_help() + f"\n{head}\n"
+        COMMANDS[cmd](["--help"])
+    except HelpRequested as req:
+        return format_usage(cmd, req.allowed) + f"\n{head}\n"
+    except (TowerbenchError, ImportError, OSError) as err:
+        return f"usage: towerbench {cmd} {head}\n({err})\n"
+    return f"usage: towerbench {cmd} {head}\n"
+
+
+def _complete(argv: Sequence[str]) -> int:
+    """``towerbench -sc ...``: Hydra's bash completion calls the program itself with ``-sc query=bash``.
+
+    ``towerbench run ...`` lines are answered by Hydra (groups, options and keys of the run config);
+    the first word by the command names; other commands by their keys where known.
+    """
+    from towerbench.bench.app import run_app
+
+    if len(argv) < 2 or not argv[1].startswith("query="):
+        return run_app(list(argv))  # install/uninstall: Hydra prints the script for this program
+    line = os.environ.get("COMP_LINE", "")
+    words = line.split()
+    at_new_word = line.endswith(" ") or not line
+    current = "" if at_new_word else words[-1]
+    if len(words) + at_new_word <= 2:  # completing the command itself
+        print(" ".join(c for c in COMMANDS if c.startswith(current)))
+        return 0
+    if words[1] == "run":
+        return run_app(list(argv))
+    keys = {"export": EXPORT_ARGS, "show": SHOW_ARGS, "gen-queries": GEN_QUERIES_ARGS}.get(words[1], {})
+    print(" ".join(f"{k}=" for k in keys if f"{k}=".startswith(current)))
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``towerbench`` console script; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
     if not argv or argv[0] in ("-h", "--help", "help"):
-        print(USAGE)
-        return 0 if argv else 2
+        if len(argv) == 2 and argv[0] == "help" and argv[1] in COMMANDS:
+            argv = [argv[1], "--help"]  # towerbench help <command>
+        else:
+            print(USAGE)
+            return 0 if argv else 2
     cmd, rest = argv[0], argv[1:]
+    if cmd in COMPLETION_FLAGS:
+        return _complete(argv)
     if cmd not in COMMANDS:
         import difflib
 
@@ -158,8 +215,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         print(f"towerbench: error: unknown command {cmd!r}{hint}\n{USAGE}", file=sys.stderr)
         return 2
+    if cmd != "run":  # Hydra configures logging for run (one handler: each line once)
+        logging.basicConfig(level=logging.INFO, format="%(message)s")
+        if wants_help(rest):
+            print(command_help(cmd), end="")
+            return 0
     try:
         return COMMANDS[cmd](rest)
+    except HelpRequested as req:
+        print(req.usage, end="")
+        return 0
     except TowerbenchError as err:
         print(f"towerbench: error: {err}", file=sys.stderr)
         return 2
@@ -170,8 +235,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _swallow_exit_banner() -> None:
     """PyBullet's C runtime prints its build time to stdout at process exit: keep CLI output clean."""
-    import os
-
     try:
         sys.stdout.flush()
         devnull = os.open(os.devnull, os.O_WRONLY)

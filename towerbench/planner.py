@@ -87,6 +87,20 @@ class Budget:
         return Deadline(self, t0)
 
 
+#: Set by :func:`request_cancel` (a signal handler of the benchmark runner): every deadline reads as expired.
+_cancel = [False]
+
+
+def request_cancel() -> None:
+    """Make every running and future :class:`Deadline` expire (async-signal-safe: sets one flag)."""
+    _cancel[0] = True
+
+
+def clear_cancel() -> None:
+    """Undo :func:`request_cancel`."""
+    _cancel[0] = False
+
+
 class Deadline:
     """When a running search must stop: the wall-clock end of a :class:`Budget` on the monotonic clock.
 
@@ -116,12 +130,33 @@ class Deadline:
         return time.perf_counter() - self.t0
 
     def remaining(self) -> float:
-        """Seconds left (0 once expired, ``inf`` without a time limit)."""
-        return max(0.0, self.end - time.perf_counter())
+        """Seconds left (0 once expired or cancelled, ``inf`` without a time limit)."""
+        return 0.0 if _cancel[0] else max(0.0, self.end - time.perf_counter())
 
     def expired(self) -> bool:
-        """Whether the time limit has been reached."""
-        return time.perf_counter() >= self.end
+        """Whether the time limit has been reached (or the process asked every search to stop)."""
+        return _cancel[0] or time.perf_counter() >= self.end
+
+    # the budget's other stop conditions, so a plugin written against ``_solve(problem, budget, …)`` still reads
+    # them from what it now receives
+    @property
+    def time_limit(self) -> float:
+        """The budget's time limit (seconds)."""
+        return self.budget.time_limit
+
+    @property
+    def max_iterations(self) -> int | None:
+        """The budget's iteration cap."""
+        return self.budget.max_iterations
+
+    @property
+    def stop_at_first(self) -> bool:
+        """The budget's first-solution stop."""
+        return self.budget.stop_at_first
+
+    def iteration_cap(self, planner_cap: int | None) -> int | None:
+        """:meth:`Budget.iteration_cap`."""
+        return self.budget.iteration_cap(planner_cap)
 
     def __repr__(self) -> str:
         return f"Deadline(time_limit={self.budget.time_limit}, elapsed={self.elapsed():.3f})"

@@ -99,9 +99,7 @@ class InformedSampler:
         self.upper = None if upper is None else np.asarray(upper, dtype=float)
         self.max_tries = max_tries
         self.deadline = deadline
-        self._box_volume = (
-            math.inf if self.lower is None else float(np.prod(self.upper - self.lower))
-        )
+        self._box_volume = math.inf if self.lower is None else float(np.prod(self.upper - self.lower))
 
     def radii(self, c_best: float) -> FloatArray:
         """Semi-axes ``diag(L)`` of the ellipsoid for cost ``c_best``."""

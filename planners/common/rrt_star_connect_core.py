@@ -288,9 +288,7 @@ class RRTStarConnectCore(Planner):
     spaces: ClassVar[tuple[str, ...]] = ("task", "joint")
     name: ClassVar[str] = "rrt_star_connect_core"
 
-    def _free_sampler(
-        self, problem: ProblemAPI, deadline: Deadline
-    ) -> Callable[[np.random.Generator], State]:
+    def _free_sampler(self, problem: ProblemAPI, deadline: Deadline) -> Callable[[np.random.Generator], State]:
         """The sampling hook: draws the samples that are neither goal-biased nor informed.
 
         The default is uniform over the bounds. Subclasses override it to change only the sampling
@@ -340,9 +338,7 @@ class RRTStarConnectCore(Planner):
         beetles = []
         if use_bas:
             for x0, tgt in ((start, goal), (goal, start)):
-                beetles.append(
-                    Beetle(x0, tgt, l_step, p["eta"], p["d0"], lower, upper, p["bas_max_redraws"])
-                )
+                beetles.append(Beetle(x0, tgt, l_step, p["eta"], p["d0"], lower, upper, p["bas_max_redraws"]))
         sampler = InformedSampler(start, goal, lower, upper, deadline=deadline)
         c_max = float(problem.manipulability_max) if use_obj else 1.0
         k_obj = int(p["objective_k"])

@@ -78,9 +78,7 @@ class Tree:
         self.manip = grow(self.manip)
         self.sum_manip = grow(self.sum_manip)
 
-    def _append(
-        self, x: State, parent: int, cost: float, q: FloatArray | None, manip: float
-    ) -> int:
+    def _append(self, x: State, parent: int, cost: float, q: FloatArray | None, manip: float) -> int:
         if self.n == len(self.cost):
             self._grow()
         i = self.n
@@ -105,9 +103,7 @@ class Tree:
         self.n += 1
         return i
 
-    def add(
-        self, x: State, parent: int, cost: float, q: FloatArray | None = None, manip: float = 0.0
-    ) -> int:
+    def add(self, x: State, parent: int, cost: float, q: FloatArray | None = None, manip: float = 0.0) -> int:
         """Append a node and return its index.
 
         Args:

@@ -1,23 +1,33 @@
-"""``towerbench run``: the benchmark as a Hydra app (configs shipped as ``pkg://towerbench.conf``).
+"""``towerbench run``: the benchmark as a plain Hydra app (configs shipped as ``pkg://towerbench.conf``).
 
 ::
 
     towerbench run planner=bbirrt region=2                      # outputs/bbirrt/region2/<time>/
     towerbench run planner=bbirrt region=2 runs=50 hydra.run.dir=out/r2   # rerun: resumes
     towerbench run -m planner=bbirrt,rrt_star_connect region=1,2 hydra/launcher=joblib
+    towerbench run --config-dir my_conf planner=my region=2    # my_conf/planner/my.yaml
+
+:data:`hydra_app` is ``@hydra.main`` around :func:`run_job`, so every Hydra flag and launcher works as
+Hydra documents it (flags go before the overrides). The job validates its config once, at its top
+(:func:`~towerbench.bench.config.validate`), before any trial.
 
 Each job writes into Hydra's ``runtime.output_dir`` (never the cwd): ``results.jsonl`` (one record per
 trial, flushed per trial), ``ompl_benchmark.log`` (for ``ompl_benchmark_statistics``), ``trials.mcap``
 (when the recorder is installed and ``record=true``) and ``summary.txt``; the summary table also goes to
-stdout. User errors — malformed overrides, an unknown planner or region, bad budgets, query indices out of
-range — surface as :class:`~towerbench.errors.TowerbenchError` (one line on stderr, exit 2 in the CLI).
+stdout.
+
+Errors: :func:`run_app` lets Hydra raise instead of printing its own multi-line report (Hydra's
+documented ``HYDRA_FULL_ERROR`` switch, set for the call only) and turns user errors — Hydra composition
+errors (unknown option, bad override syntax, a value the schema refuses) and
+:class:`~towerbench.errors.TowerbenchError` raised in a job, also in a multirun — into one
+:class:`~towerbench.errors.TowerbenchError`: the console script prints one line and exits 2.
+Everything else is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
 
 import contextlib
 import difflib
-import itertools
 import os
 import re
 import sys
@@ -25,11 +35,11 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import hydra
 from omegaconf import DictConfig
 
 from towerbench.bench.config import register_configs, validate
-from towerbench.bench.runner import SUMMARY_NAME, TrialRunner, format_summary, summarize
-from towerbench.errors import ConfigError, TowerbenchError, UnknownPlannerError, UnknownRegionError
+from towerbench.errors import ConfigError, TowerbenchError, UnknownPlannerError
 
 CONFIG_MODULE = "towerbench.conf"
 CONFIG_NAME = "run"
@@ -39,10 +49,15 @@ VERSION_BASE = "1.3"
 def run_job(cfg: DictConfig) -> dict[str, Any]:
     """The Hydra task function: one job (planner × region × space); returns a small summary.
 
-    Everything heavy (the PyBullet world) is created here, inside the job, so launchers that pickle
-    tasks (joblib, submitit, Ray) never see it.
+    The config is validated here, once, before any trial. Everything heavy (the PyBullet world) is
+    created here, inside the job, so launchers that pickle tasks (joblib, submitit, Ray) never see it.
+
+    Raises:
+        TowerbenchError: A user error (bad value, unknown planner or region, unusable output dir…).
     """
     from hydra.core.hydra_config import HydraConfig
+
+    from towerbench.bench.runner import SUMMARY_NAME, TrialRunner, format_summary, summarize
 
     spec = validate(cfg)
     out_dir = Path(HydraConfig.get().runtime.output_dir)
@@ -55,40 +70,14 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
     return {"output_dir": str(out_dir), "summary": rows}
 
 
-@contextlib.contextmanager
-def _hydra_process_state(argv: Sequence[str]) -> Iterator[None]:
-    """Give Hydra's argument parser ``argv`` and let its exceptions through (restored afterwards).
-
-    ``hydra.main`` reads ``sys.argv`` and, without ``HYDRA_FULL_ERROR``, prints multi-line reports and
-    exits; with it set, errors propagate and :func:`run_app` turns them into one-line messages.
-    """
-    old_argv = sys.argv
-    old_env = os.environ.get("HYDRA_FULL_ERROR")
-    sys.argv = ["towerbench run", *argv]
-    os.environ["HYDRA_FULL_ERROR"] = "1"
-    try:
-        yield
-    finally:
-        sys.argv = old_argv
-        if old_env is None:
-            os.environ.pop("HYDRA_FULL_ERROR", None)
-        else:
-            os.environ["HYDRA_FULL_ERROR"] = old_env
+#: ``towerbench run`` itself: Hydra's entry point around :func:`run_job` (reads ``sys.argv[1:]``).
+hydra_app = hydra.main(config_path=f"pkg://{CONFIG_MODULE}", config_name=CONFIG_NAME, version_base=VERSION_BASE)(
+    run_job
+)
 
 
 def _first_line(text: str) -> str:
     return next((ln.strip() for ln in str(text).splitlines() if ln.strip()), "")
-
-
-def _group_options(group: str) -> list[str]:
-    from hydra.core.config_store import ConfigStore
-
-    from towerbench.resources import conf_dir
-
-    names = {p.stem for p in (conf_dir() / group).glob("*.yaml")}
-    with contextlib.suppress(Exception):
-        names |= {n.removesuffix(".yaml") for n in ConfigStore.instance().list(group)}
-    return sorted(names)
 
 
 def _raised_by_config_libs(err: BaseException) -> bool:
@@ -100,19 +89,38 @@ def _raised_by_config_libs(err: BaseException) -> bool:
     return module.split(".")[0] in ("hydra", "omegaconf")
 
 
+def _listed_options(msg: str) -> list[str]:
+    """The options Hydra lists after ``Available options in '<group>':`` (one per tab-indented line)."""
+    _, sep, rest = msg.partition("Available options in")
+    if not sep:
+        return []
+    return [ln.strip() for ln in rest.splitlines()[1:] if ln.startswith(("\t", " ")) and ln.strip()]
+
+
 def user_error(err: BaseException) -> TowerbenchError:
-    """A one-line :class:`TowerbenchError` for a Hydra/OmegaConf error caused by the user's overrides."""
+    """A one-line :class:`TowerbenchError` for a Hydra/OmegaConf error caused by the user's overrides.
+
+    Args:
+        err: A ``hydra.errors`` or ``omegaconf.errors`` exception (or a ValueError/TypeError/KeyError
+            raised inside them) from composing a config.
+
+    Returns:
+        :class:`UnknownPlannerError` for an unknown ``planner=`` option (with close matches among the
+        options Hydra found, user config dirs included), else a :class:`ConfigError`
+        ``invalid config: <first line>[: <first line of the cause>]``.
+    """
     msg = str(err)
-    missing = re.search(r"Could not find '(planner|region)/([^']*)'", msg)
+    missing = re.search(r"Could not find '([\w/]+)/([^']*)'", msg)
     if missing:
         group, name = missing.groups()
-        options = _group_options(group)
-        opts = ", ".join(options)
-        if group == "planner":
+        options = _listed_options(msg)
+        hint = ""
+        if options:
             close = difflib.get_close_matches(name, options, n=3, cutoff=0.5)
-            hint = f"did you mean {', '.join(close)}?" if close else f"available: {opts}"
-            return UnknownPlannerError(f"unknown planner {name!r}; {hint}")
-        return UnknownRegionError(f"unknown region {name!r}; available: {opts}")
+            hint = f"; did you mean {', '.join(close)}?" if close else f"; available: {', '.join(options)}"
+        if group == "planner":
+            return UnknownPlannerError(f"unknown planner {name!r}{hint}")
+        return ConfigError(f"unknown {group} {name!r}{hint}")
     parts = [_first_line(msg) or type(err).__name__]
     cause = err.__cause__
     if cause is not None and _first_line(str(cause)) and _first_line(str(cause)) not in parts[0]:
@@ -120,96 +128,62 @@ def user_error(err: BaseException) -> TowerbenchError:
     return ConfigError("invalid config: " + ": ".join(parts))
 
 
-_INT_GROUP_VALUE = re.compile(r"^(?P<key>[+~]{0,2}region)=(?P<vals>\d+(?:\s*,\s*\d+)*)$")
+def completion_line(line: str) -> str:
+    """The shell's command line as Hydra's completion expects it: the ``run`` sub-command word removed.
 
-
-def quote_group_ints(args: Sequence[str]) -> list[str]:
-    """``region=2`` → ``region="2"`` (and ``region=1,2`` → ``region="1","2"``).
-
-    Hydra parses ``2`` as an int and refuses it as a config-group choice; the region files are named
-    ``1.yaml`` … so the override must be a string.
+    Hydra's bash completion calls ``towerbench -sc query=bash`` with ``COMP_LINE`` holding what was
+    typed (``towerbench run planner=bb``) and strips only the program name; ``run`` would then read
+    as a malformed override.
     """
-    out = []
-    for a in args:
-        m = _INT_GROUP_VALUE.match(a)
-        if m:
-            vals = ",".join(f'"{v.strip()}"' for v in m["vals"].split(","))
-            a = f"{m['key']}={vals}"
-        out.append(a)
-    return out
+    m = re.match(r"^(\s*\S+)\s+run(\s.*|)$", line, flags=re.DOTALL)
+    return f"{m[1]}{m[2]}" if m else line
 
 
-def _expand(overrides: Sequence[str], limit: int = 256) -> list[list[str]]:
-    """The job override lists of a sweep (at most ``limit``), hydra.* overrides left out."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
+@contextlib.contextmanager
+def _hydra_call(argv: Sequence[str]) -> Iterator[None]:
+    """Hand ``argv`` to ``hydra.main`` (it reads ``sys.argv``) and let its errors propagate; restored after.
 
-    choices: list[list[str]] = []
-    for o in OverridesParser.create().parse_overrides(list(overrides)):
-        key = o.get_key_element()
-        if key.lstrip("+~").startswith("hydra"):
-            continue
-        if o.is_sweep_override():
-            choices.append(quote_group_ints([f"{key}={v}" for v in o.sweep_string_iterator()]))
-        else:
-            choices.append([o.input_line])
-    return [list(c) for c in itertools.islice(itertools.product(*choices), limit)]
-
-
-def prevalidate(overrides: Sequence[str]) -> None:
-    """Compose and validate every job of the (sweep) overrides before Hydra starts any job.
-
-    Raises:
-        TowerbenchError: The first user error, as a one-line message.
+    ``sys.argv[0]`` (the program) is kept, so Hydra names the script as the user typed it (completion
+    registers for ``towerbench``); only the sub-command word ``run`` is left out. ``HYDRA_FULL_ERROR``
+    is Hydra's documented switch to raise instead of printing its report; a user's own setting is kept.
     """
-    from hydra import compose, initialize_config_module
-
-    with initialize_config_module(CONFIG_MODULE, version_base=VERSION_BASE):
-        for job in _expand(overrides):
-            validate(compose(CONFIG_NAME, overrides=job))
+    saved_argv, saved_env = sys.argv, dict(os.environ)
+    sys.argv = [saved_argv[0] if saved_argv else "towerbench", *argv]
+    os.environ.setdefault("HYDRA_FULL_ERROR", "1")
+    if "COMP_LINE" in os.environ:
+        os.environ["COMP_LINE"] = completion_line(os.environ["COMP_LINE"])
+    try:
+        yield
+    finally:
+        sys.argv = saved_argv
+        for key in ("HYDRA_FULL_ERROR", "COMP_LINE"):
+            if key in saved_env:
+                os.environ[key] = saved_env[key]
+            else:
+                os.environ.pop(key, None)
 
 
 def run_app(argv: Sequence[str]) -> int:
     """Run ``towerbench run`` with Hydra command-line arguments; returns the exit status.
 
-    Supports Hydra's flags (``-m``/``--multirun``, ``--cfg job``, ``--help``, …) and override grammar.
-    Every job's config is composed and validated first, so a bad value in a sweep fails before any job
-    runs; errors inside a single-run job are re-raised here (one line, no Hydra report).
+    Args:
+        argv: Hydra flags, then overrides (``-m``, ``--cfg job``, ``--help``, ``--config-dir D``, ``-sc``, …).
+
+    Returns:
+        0 on success; argparse's status for a malformed flag (2) or ``--help`` (0).
 
     Raises:
-        TowerbenchError: A user error (the CLI prints it as one line and exits 2).
+        TowerbenchError: A user error from composition or from a job, also in a multirun (the first
+            failed job's error once all jobs of the sweep ran); the CLI prints it as one line, exit 2.
     """
-    import hydra
-    from hydra._internal.utils import get_args_parser  # the parser hydra.main itself uses
+    from hydra.core.global_hydra import GlobalHydra
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
     register_configs()
-    # flags may follow overrides (argparse stops at the first positional run otherwise)
-    flags = [a for a in argv if a in ("-m", "--multirun")]
-    argv = flags + quote_group_ints([a for a in argv if a not in flags])
-    failure: dict[str, TowerbenchError] = {}
-
-    def task(cfg: DictConfig) -> dict[str, Any] | None:
-        try:
-            return run_job(cfg)
-        except TowerbenchError as err:
-            if multirun:  # other processes: let the launcher carry it back
-                raise
-            failure["error"] = err
-            return None
-
-    task.__module__ = run_job.__module__
-    task.__qualname__ = run_job.__qualname__
     try:
-        with _hydra_process_state(argv):
-            args = get_args_parser().parse_args(argv)
-            multirun = bool(args.multirun)
-            if not (args.help or args.hydra_help or args.cfg or args.info or args.shell_completion):
-                prevalidate(args.overrides)
-            app = hydra.main(
-                config_path=f"pkg://{CONFIG_MODULE}", config_name=CONFIG_NAME, version_base=VERSION_BASE
-            )
-            app(task)()
+        with _hydra_call(argv):
+            hydra_app()
     except TowerbenchError:
         raise
     except (HydraException, OmegaConfBaseException) as err:
@@ -218,17 +192,8 @@ def run_app(argv: Sequence[str]) -> int:
         if not _raised_by_config_libs(err):
             raise  # a bug, not a user error: keep the traceback
         raise user_error(err) from err
-    except SystemExit as err:  # argparse (bad flags, --help) exits; keep its status
-        return int(err.code) if isinstance(err.code, int) else (0 if err.code is None else 2)
+    except SystemExit as err:  # argparse (bad flags, --help) and Hydra's info commands exit; keep the status
+        return err.code if isinstance(err.code, int) else (0 if err.code is None else 2)
     finally:
-        _clear_global_hydra()
-    if "error" in failure:
-        raise failure["error"]
+        GlobalHydra.instance().clear()  # a later in-process call (tests, notebooks) may initialize again
     return 0
-
-
-def _clear_global_hydra() -> None:
-    """Let a later in-process call (tests, notebooks) initialize Hydra again."""
-    from hydra.core.global_hydra import GlobalHydra
-
-    GlobalHydra.instance().clear()

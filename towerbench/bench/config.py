@@ -2,24 +2,32 @@
 
 ``conf/run.yaml`` (shipped as ``towerbench.conf``) starts its defaults list with ``run_schema``, so every
 key below is typed: ``runs=abc`` fails at composition. Structured configs' ``__post_init__`` does not run
-under Hydra, so :func:`validate` checks the composed config explicitly and returns a plain
-:class:`RunSpec` for the runner.
+under Hydra, so :func:`validate` checks the composed config explicitly (once, inside the job) and returns
+a plain :class:`RunSpec` for the runner, with the planner's parameters resolved and validated by the
+planner class itself.
+
+``region`` is a plain integer key, not a config group: Hydra parses ``region=2`` as an int, and an int is
+not accepted as a config-group choice, so a group would need ``region="2"``.
 
 Planners registered through the ``towerbench.planners`` entry points but without a
-``conf/planner/<name>.yaml`` are stored as ``planner/<name>`` nodes (``params: {}``, the planner's own
-defaults), so ``planner=<name>`` works for any installed plugin.
+``conf/planner/<name>.yaml`` are stored as ``planner/<name>`` nodes holding the class's resolved
+defaults, so ``planner=<name>`` and ``planner.params.<key>=<value>`` work for any installed plugin.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 from importlib import metadata, resources
 from typing import Any
 
 from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
-from towerbench.errors import ConfigError, UnknownPlannerError
+from towerbench.errors import ConfigError, TowerbenchError, UnknownRegionError
+
+log = logging.getLogger(__name__)
 
 SCHEMA_NAME = "run_schema"
 SPACES = ("task", "joint")
@@ -38,21 +46,12 @@ class PlannerConfig:
 
 
 @dataclass
-class RegionConfig:
-    """``conf/region/<id>.yaml``: which tower region the robot works in."""
-
-    id: int = MISSING
-    name: str = ""
-    description: str = ""
-
-
-@dataclass
 class RunConfig:
     """The whole ``towerbench run`` config (``conf/run.yaml``).
 
     Attributes:
         planner: Planner group (``planner=<name>``).
-        region: Region group (``region=<1|2|3>``).
+        region: Tower region id (``region=<1|2|3>``; a plain key, so ``-m region=1,2,3`` sweeps it).
         space: ``task`` (3-D tool-tip position) or ``joint`` (6-D).
         time_limit: Seconds per trial.
         stop_at_first: Stop at the first exact solution.
@@ -75,7 +74,7 @@ class RunConfig:
     """
 
     planner: PlannerConfig = field(default_factory=PlannerConfig)
-    region: RegionConfig = field(default_factory=RegionConfig)
+    region: int = 2
     space: str = "task"
     time_limit: float = 5.0
     stop_at_first: bool = False
@@ -125,8 +124,26 @@ def _yaml_planners() -> set[str]:
         return set()
 
 
+def _planner_defaults(name: str) -> dict[str, Any]:
+    """The resolved default parameters of planner ``name`` (``{}`` if the plugin fails to load)."""
+    from towerbench.planner import get_planner_class
+
+    try:
+        params = dict(get_planner_class(name)().params)
+        OmegaConf.create(params)  # only values a config can hold
+    except (TowerbenchError, OmegaConfBaseException, ValueError) as err:
+        # a broken plugin must not break composition: planner=<name> then fails in validate()
+        log.warning("planner %r: its defaults are not in the config (%s)", name, err)
+        return {}
+    return params
+
+
 def register_configs() -> None:
-    """Store the schemas (and plugin planners without a YAML) in Hydra's ConfigStore; idempotent."""
+    """Store the schema (and plugin planners without a YAML) in Hydra's ConfigStore; idempotent.
+
+    A plugin planner without a ``conf/planner/<name>.yaml`` is stored with its class's resolved
+    defaults, so ``planner.params.<key>=<value>`` overrides any of its parameters.
+    """
     from hydra.core.config_store import ConfigStore
 
     cs = ConfigStore.instance()
@@ -134,73 +151,117 @@ def register_configs() -> None:
     have_yaml = _yaml_planners()
     for ep in metadata.entry_points(group="towerbench.planners"):
         if ep.name not in have_yaml:
-            cs.store(group="planner", name=ep.name, node=PlannerConfig(name=ep.name))
+            cs.store(group="planner", name=ep.name, node=PlannerConfig(name=ep.name, params=_planner_defaults(ep.name)))
+
+
+def _is_int(x: Any) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _is_real(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _bool(d: dict[str, Any], key: str, default: bool) -> bool:
+    value = d.get(key, default)
+    if not isinstance(value, bool):
+        raise ConfigError(f"{key} must be true or false, got {value!r}")
+    return value
+
+
+def _region_id(value: Any) -> int:
+    """A known region id; also accepts the ``{id: N, ...}`` mapping of run configs saved before ``region`` was a key."""
+    from towerbench.tower.regions import REGION_SPECS
+
+    if isinstance(value, dict):
+        value = value.get("id")
+    if not _is_int(value) or value not in [spec.id for spec in REGION_SPECS]:
+        valid = ", ".join(f"{spec.id} ({spec.name})" for spec in REGION_SPECS)
+        raise UnknownRegionError(f"unknown region {value!r}; valid regions: {valid}")
+    return value
+
+
+def _queries(value: Any) -> tuple[int, ...] | None:
+    if value is None:
+        return None
+    if not isinstance(value, (list, tuple)) or not all(_is_int(q) for q in value):
+        raise ConfigError(f"queries must be a list of query indices, e.g. [0,3], or null for all; got {value!r}")
+    queries = tuple(value)
+    if not queries:
+        raise ConfigError("queries is empty: give indices, e.g. queries=[0,3], or null for all")
+    if any(q < 0 for q in queries):
+        raise ConfigError(f"query indices must be >= 0, got {list(queries)}")
+    if len(set(queries)) != len(queries):
+        raise ConfigError(f"duplicate query indices in {list(queries)}")
+    return queries
 
 
 def validate(cfg: DictConfig | RunConfig | dict[str, Any]) -> RunSpec:
     """Check a composed config and return a :class:`RunSpec`.
 
+    The planner's parameters are resolved and validated by the planner class itself
+    (``get_planner_class(name)(**params).params``), so a bad parameter is a config error before any
+    trial runs and :attr:`RunSpec.planner_params` holds every parameter's value.
+
     Raises:
-        ConfigError: A value out of range (negative budget, bad space, bad region id, …).
+        ConfigError: A value of the wrong type or out of range (negative budget, bad space, ``runs=2.5``,
+            ``execute=maybe``, a bad planner parameter, …).
         UnknownPlannerError: ``planner.name`` is not registered.
+        UnknownRegionError: ``region`` is not a known region id.
+        PlannerLoadError: The planner plugin fails to load.
     """
-    from towerbench.planner import available_planners
+    from towerbench.planner import get_planner_class
 
     d = OmegaConf.to_container(cfg, resolve=True) if not isinstance(cfg, dict) else dict(cfg)
     if not isinstance(d, dict):
         raise ConfigError("the run config must be a mapping")
     planner = d.get("planner") or {}
+    if not isinstance(planner, dict):
+        raise ConfigError(f"planner must be a mapping with a name, got {planner!r}: choose planner=<name>")
     name = planner.get("name")
     if not isinstance(name, str) or not name:
         raise ConfigError("planner.name is missing: choose planner=<name>")
-    if name not in available_planners():
-        import difflib
-
-        close = difflib.get_close_matches(name, available_planners(), n=3, cutoff=0.5)
-        hint = f"did you mean {', '.join(close)}?" if close else f"available: {', '.join(available_planners())}"
-        raise UnknownPlannerError(f"unknown planner {name!r}; {hint}")
     params = planner.get("params") or {}
     if not isinstance(params, dict):
         raise ConfigError(f"planner.params must be a mapping, got {params!r}")
-    region = (d.get("region") or {}).get("id")
-    if not isinstance(region, int) or isinstance(region, bool) or region < 1:
-        raise ConfigError(f"region must be a positive integer id, got {region!r}")
-    space = d.get("space")
+    planner_cls = get_planner_class(name)  # UnknownPlannerError lists close matches
+    resolved = dict(planner_cls(**params).params)  # ConfigError: unknown key, wrong type, out of range
+    region = _region_id(d.get("region"))
+    space = d.get("space", "task")
     if space not in SPACES:
         raise ConfigError(f"space must be one of {SPACES}, got {space!r}")
-    time_limit = float(d.get("time_limit", math.nan))
-    if not time_limit > 0:
-        raise ConfigError(f"time_limit must be > 0 seconds, got {d.get('time_limit')}")
+    if space not in planner_cls.spaces:
+        raise ConfigError(f"planner {name!r} does not support space {space!r} (it supports {list(planner_cls.spaces)})")
+    time_limit = d.get("time_limit", 5.0)
+    if not _is_real(time_limit) or not time_limit > 0:  # also rejects NaN
+        raise ConfigError(f"time_limit must be a number of seconds > 0, got {time_limit!r}")
+    time_limit = float(time_limit)
     max_it = d.get("max_iterations")
-    if max_it is not None and int(max_it) <= 0:
-        raise ConfigError(f"max_iterations must be a positive integer or null, got {max_it}")
-    if math.isinf(time_limit) and max_it is None and not d.get("stop_at_first"):
-        raise ConfigError(
-            "an unbounded budget: give a finite time_limit, max_iterations or stop_at_first=true"
-        )
-    runs = int(d.get("runs", 0))
-    if runs < 1:
-        raise ConfigError(f"runs must be >= 1, got {runs}")
-    seed = int(d.get("seed", 0))
-    if seed < 0:
-        raise ConfigError(f"seed must be >= 0 (numpy SeedSequence), got {seed}")
-    queries = d.get("queries")
-    if queries is not None:
-        queries = tuple(int(q) for q in queries)
-        if not queries:
-            raise ConfigError("queries is empty: give indices, e.g. queries=[0,3], or null for all")
-        if any(q < 0 for q in queries):
-            raise ConfigError(f"query indices must be >= 0, got {list(queries)}")
-        if len(set(queries)) != len(queries):
-            raise ConfigError(f"duplicate query indices in {list(queries)}")
-    margin = float(d.get("margin", math.nan))
-    if not (margin >= 0 and math.isfinite(margin)):
-        raise ConfigError(f"margin must be a finite distance >= 0 m, got {d.get('margin')}")
+    if max_it is not None and (not _is_int(max_it) or max_it <= 0):
+        raise ConfigError(f"max_iterations must be a positive integer or null, got {max_it!r}")
+    stop_at_first = _bool(d, "stop_at_first", False)
+    if math.isinf(time_limit) and max_it is None and not stop_at_first:
+        raise ConfigError("an unbounded budget: give a finite time_limit, max_iterations or stop_at_first=true")
+    runs = d.get("runs", 1)
+    if not _is_int(runs) or runs < 1:
+        raise ConfigError(f"runs must be an integer >= 1, got {runs!r}")
+    seed = d.get("seed", 0)
+    if not _is_int(seed) or seed < 0:
+        raise ConfigError(f"seed must be an integer >= 0 (numpy SeedSequence), got {seed!r}")
+    queries = _queries(d.get("queries"))
+    margin = d.get("margin", 0.005)
+    if not _is_real(margin) or not (margin >= 0 and math.isfinite(margin)):
+        raise ConfigError(f"margin must be a finite distance >= 0 m, got {margin!r}")
     collision = d.get("collision", "fast")
     if collision not in ("fast", "exact"):
         raise ConfigError(f"collision must be 'fast' or 'exact', got {collision!r}")
-    if d.get("query_file") == NAMED_QUERIES and region != 1:
+    query_file = d.get("query_file")
+    if query_file is not None and not isinstance(query_file, str):
+        raise ConfigError(f"query_file must be a path, {NAMED_QUERIES!r} or null, got {query_file!r}")
+    if query_file == NAMED_QUERIES and region != 1:
         raise ConfigError(f"query_file=named holds the paper's Tests A/B, which are in region 1, not region {region}")
+    flags = {key: _bool(d, key, default) for key, default in (("execute", False), ("record", True),
+                                                                 ("resume", True), ("progress", True))}
     factory = str(d.get("problem_factory") or DEFAULT_PROBLEM_FACTORY)
     from towerbench.bench.problems import problem_factories
 
@@ -210,21 +271,18 @@ def validate(cfg: DictConfig | RunConfig | dict[str, Any]) -> RunSpec:
         )
     return RunSpec(
         planner=name,
-        planner_params=dict(params),
+        planner_params=resolved,
         region=region,
         space=space,
         time_limit=time_limit,
-        stop_at_first=bool(d.get("stop_at_first", False)),
-        max_iterations=None if max_it is None else int(max_it),
+        stop_at_first=stop_at_first,
+        max_iterations=max_it,
         runs=runs,
         seed=seed,
         queries=queries,
-        margin=margin,
-        query_file=d.get("query_file"),
+        margin=float(margin),
+        query_file=query_file,
         collision=collision,
-        execute=bool(d.get("execute", False)),
-        record=bool(d.get("record", True)),
-        resume=bool(d.get("resume", True)),
-        progress=bool(d.get("progress", True)),
         problem_factory=factory,
+        **flags,
     )

@@ -18,6 +18,8 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from towerbench.bench.variants import Variant, variant_of, variant_suffixes
+
 #: The ``status`` enum: OMPL's PlannerStatus values in OMPL's order, then towerbench's own.
 STATUS_ENUM = (
     "Unknown status",
@@ -124,6 +126,10 @@ def format_log(
 ) -> str:
     """The text of an OMPL benchmark log of ``records`` (grouped by planner, in order of appearance).
 
+    A planner run in several configurations (a parameter sweep, a changed budget) gives one OMPL planner
+    per configuration, named by what differs (``bbirrt [refine_iterations=0]``), each with its own
+    common properties.
+
     Args:
         records: Trial records (``results.jsonl`` objects).
         experiment: Experiment name.
@@ -140,9 +146,12 @@ def format_log(
         total_time_s: Time spent collecting the data (default: sum of trial times).
     """
     records = list(records)
-    groups: dict[str, list[dict[str, Any]]] = {}
+    by_variant: dict[Variant, list[dict[str, Any]]] = {}
     for r in records:
-        groups.setdefault(str(r["planner"]), []).append(r)
+        by_variant.setdefault(variant_of(r), []).append(r)
+    # one OMPL planner per configuration, so a sweep's settings are never reported under one entry
+    suffixes = variant_suffixes(by_variant)
+    groups = {v.planner + suffixes[v]: runs for v, runs in by_variant.items()}
     started = started or _dt.datetime.now()
     total = sum(float(r.get("time_s") or 0.0) for r in records) if total_time_s is None else total_time_s
     runs_per_planner = {len(v) for v in groups.values()}

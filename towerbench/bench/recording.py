@@ -25,14 +25,21 @@ Topics (schema in parentheses):
 All positions are world-frame metres. Joint-space trees, probes and paths are drawn at their tool-tip
 positions (through ``problem.ee_position``). Each :meth:`Recorder.trial` ends with ``Writer.flush()``, so
 a killed run leaves a file whose flushed trials :func:`read_messages` recovers with the non-seeking reader.
+A trial's messages are built first and written together, so an interruption while a trial is being
+recorded (SIGTERM turned into an exception) leaves no half trial, and :meth:`Recorder.close` in a
+``finally:`` still finishes a valid file.
+
+A recorder never overwrites a recording: a resumed run records into a new file per attempt
+(:func:`attempt_path`: ``trials.mcap``, ``trials.1.mcap``, …), and :func:`recording_files` lists them in
+attempt order. Message schemas and builders live in :mod:`towerbench.bench.recording_messages`.
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import math
-from collections.abc import Iterator, Mapping, Sequence
+import re
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
@@ -41,159 +48,38 @@ import numpy as np
 from mcap.reader import NonSeekingReader, make_reader
 from mcap.writer import CompressionType, Writer
 
+from towerbench.bench.recording_messages import (
+    BASE_FRAME,
+    DEFAULT_JOINT_NAMES,
+    LINE_LIST,
+    LINE_STRIP,
+    SCHEMAS,
+    TOPIC_ELLIPSOID,
+    TOPIC_JOINTS,
+    TOPIC_PATH,
+    TOPIC_PROBES,
+    TOPIC_SCHEMAS,
+    TOPIC_SUMMARY,
+    TOPIC_TF,
+    TOPIC_TOWER,
+    TOPIC_TREES,
+    WORLD_FRAME,
+    jsonable,
+    line_primitive,
+    pose,
+    quat,
+    rgba,
+    rotation_to_quat_xyzw,
+    scene_entity,
+    time_msg,
+    vec3,
+)
+
 log = logging.getLogger(__name__)
 
 #: Length of one trial's slot on the synthetic timeline (ns).
 TRIAL_PERIOD_NS = 10_000_000_000
-WORLD_FRAME = "world"
-BASE_FRAME = "base"
-DEFAULT_JOINT_NAMES = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
 
-TOPIC_TOWER = "/tower"
-TOPIC_TF = "/tf"
-TOPIC_TREES = "/trial/trees"
-TOPIC_PROBES = "/trial/bas_probes"
-TOPIC_ELLIPSOID = "/trial/ellipsoid"
-TOPIC_PATH = "/trial/path"
-TOPIC_JOINTS = "/trial/joint_states"
-TOPIC_SUMMARY = "/trial/summary"
-
-LINE_STRIP = 0
-LINE_LIST = 2
-
-# --------------------------------------------------------------------------- schemas (Foxglove subset)
-_NUM = {"type": "number"}
-_TIME = {
-    "type": "object",
-    "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}},
-    "required": ["sec", "nsec"],
-}
-_VEC3 = {"type": "object", "properties": {"x": _NUM, "y": _NUM, "z": _NUM}, "required": ["x", "y", "z"]}
-_QUAT = {
-    "type": "object",
-    "properties": {"x": _NUM, "y": _NUM, "z": _NUM, "w": _NUM},
-    "required": ["x", "y", "z", "w"],
-}
-_COLOR = {
-    "type": "object",
-    "properties": {"r": _NUM, "g": _NUM, "b": _NUM, "a": _NUM},
-    "required": ["r", "g", "b", "a"],
-}
-_POSE = {
-    "type": "object",
-    "properties": {"position": _VEC3, "orientation": _QUAT},
-    "required": ["position", "orientation"],
-}
-
-
-def _obj(props: dict[str, Any], title: str) -> dict[str, Any]:
-    return {"title": title, "type": "object", "properties": props, "required": list(props)}
-
-
-def _arr(item: dict[str, Any]) -> dict[str, Any]:
-    return {"type": "array", "items": item}
-
-
-_CUBE = _obj({"pose": _POSE, "size": _VEC3, "color": _COLOR}, "foxglove.CubePrimitive")
-_SPHERE = _obj({"pose": _POSE, "size": _VEC3, "color": _COLOR}, "foxglove.SpherePrimitive")
-_CYLINDER = _obj(
-    {"pose": _POSE, "size": _VEC3, "bottom_scale": _NUM, "top_scale": _NUM, "color": _COLOR},
-    "foxglove.CylinderPrimitive",
-)
-_LINE = _obj(
-    {
-        "type": {"type": "integer", "enum": [0, 1, 2]},  # LINE_STRIP, LINE_LOOP, LINE_LIST
-        "pose": _POSE,
-        "thickness": _NUM,
-        "scale_invariant": {"type": "boolean"},
-        "points": _arr(_VEC3),
-        "color": _COLOR,
-        "colors": _arr(_COLOR),
-        "indices": _arr({"type": "integer", "minimum": 0}),
-    },
-    "foxglove.LinePrimitive",
-)
-_KV = _obj({"key": {"type": "string"}, "value": {"type": "string"}}, "foxglove.KeyValuePair")
-_ENTITY = _obj(
-    {
-        "timestamp": _TIME,
-        "frame_id": {"type": "string"},
-        "id": {"type": "string"},
-        "lifetime": _TIME,  # a duration; zero = forever
-        "frame_locked": {"type": "boolean"},
-        "metadata": _arr(_KV),
-        "arrows": _arr({"type": "object"}),
-        "cubes": _arr(_CUBE),
-        "spheres": _arr(_SPHERE),
-        "cylinders": _arr(_CYLINDER),
-        "lines": _arr(_LINE),
-        "triangles": _arr({"type": "object"}),
-        "texts": _arr({"type": "object"}),
-        "models": _arr({"type": "object"}),
-    },
-    "foxglove.SceneEntity",
-)
-_DELETION = _obj(
-    {"timestamp": _TIME, "type": {"type": "integer", "enum": [0, 1]}, "id": {"type": "string"}},
-    "foxglove.SceneEntityDeletion",
-)
-
-SCHEMAS: dict[str, dict[str, Any]] = {
-    "foxglove.SceneUpdate": _obj(
-        {"deletions": _arr(_DELETION), "entities": _arr(_ENTITY)}, "foxglove.SceneUpdate"
-    ),
-    "foxglove.FrameTransform": _obj(
-        {
-            "timestamp": _TIME,
-            "parent_frame_id": {"type": "string"},
-            "child_frame_id": {"type": "string"},
-            "translation": _VEC3,
-            "rotation": _QUAT,
-        },
-        "foxglove.FrameTransform",
-    ),
-    "sensor_msgs/JointState": _obj(
-        {
-            "header": _obj({"stamp": _TIME, "frame_id": {"type": "string"}}, "std_msgs/Header"),
-            "name": _arr({"type": "string"}),
-            "position": _arr(_NUM),
-            "velocity": _arr(_NUM),
-            "effort": _arr(_NUM),
-        },
-        "sensor_msgs/JointState",
-    ),
-    "towerbench/TrialSummary": {
-        "title": "towerbench/TrialSummary",
-        "type": "object",
-        "properties": {
-            "trial": {"type": "integer", "minimum": 0},
-            "meta": {"type": "object"},
-            "success": {"type": "boolean"},
-            "status": {"type": "string"},
-            "time_s": _NUM,
-            "first_solution_time_s": {"type": ["number", "null"]},
-            "iterations": {"type": "integer", "minimum": 0},
-            "tree_sizes": _arr({"type": "integer"}),
-            "cost": {"type": ["number", "null"]},
-            "n_waypoints": {"type": "integer", "minimum": 0},
-            "metrics": {"type": "object"},
-        },
-        "required": ["trial", "meta", "success", "status", "time_s", "iterations", "metrics"],
-    },
-}
-
-TOPIC_SCHEMAS: dict[str, str] = {
-    TOPIC_TOWER: "foxglove.SceneUpdate",
-    TOPIC_TF: "foxglove.FrameTransform",
-    TOPIC_TREES: "foxglove.SceneUpdate",
-    TOPIC_PROBES: "foxglove.SceneUpdate",
-    TOPIC_ELLIPSOID: "foxglove.SceneUpdate",
-    TOPIC_PATH: "foxglove.SceneUpdate",
-    TOPIC_JOINTS: "sensor_msgs/JointState",
-    TOPIC_SUMMARY: "towerbench/TrialSummary",
-}
-
-# --------------------------------------------------------------------------- message helpers
 _TREE_COLORS = ((0.15, 0.45, 0.95, 0.6), (0.95, 0.45, 0.15, 0.6), (0.3, 0.75, 0.3, 0.6))
 _FASTENER = (0.25, 0.25, 0.28, 1.0)
 _KIND_COLORS = {
@@ -208,144 +94,62 @@ _BULKY = ("joint_path", "ee_path")
 _MEMBER_COLOR = (0.72, 0.74, 0.78, 1.0)
 
 
-def _time(ns: int) -> dict[str, int]:
-    return {"sec": int(ns // 1_000_000_000), "nsec": int(ns % 1_000_000_000)}
-
-
-def _vec(v: Sequence[float]) -> dict[str, float]:
-    return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
-
-
-def _quat(q_xyzw: Sequence[float]) -> dict[str, float]:
-    return {"x": float(q_xyzw[0]), "y": float(q_xyzw[1]), "z": float(q_xyzw[2]), "w": float(q_xyzw[3])}
-
-
-def _color(c: Sequence[float]) -> dict[str, float]:
-    return {"r": float(c[0]), "g": float(c[1]), "b": float(c[2]), "a": float(c[3])}
-
-
-_IDENTITY = {"position": _vec((0, 0, 0)), "orientation": _quat((0, 0, 0, 1))}
-
-
-def _pose(pos: Sequence[float], q_xyzw: Sequence[float] = (0, 0, 0, 1)) -> dict[str, Any]:
-    return {"position": _vec(pos), "orientation": _quat(q_xyzw)}
-
-
-def rotation_to_quat_xyzw(rot: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) of a 3×3 rotation matrix (Shepperd's method, w ≥ 0)."""
-    m = np.asarray(rot, float)
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
-    else:
-        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
-    out = np.asarray(q, float)
-    out /= np.linalg.norm(out)
-    return -out if out[3] < 0 else out
-
-
-def _entity(eid: str, ns: int, **prims: list[dict[str, Any]]) -> dict[str, Any]:
-    ent: dict[str, Any] = {
-        "timestamp": _time(ns),
-        "frame_id": WORLD_FRAME,
-        "id": eid,
-        "lifetime": _time(0),
-        "frame_locked": False,
-        "metadata": [],
-    }
-    for key in ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models"):
-        ent[key] = prims.get(key, [])
-    return ent
-
-
-def _line(kind: int, points: np.ndarray, color: Sequence[float], thickness: float) -> dict[str, Any]:
-    return {
-        "type": kind,
-        "pose": _IDENTITY,
-        "thickness": thickness,
-        "scale_invariant": True,  # thickness in pixels: trees stay readable at any zoom
-        "points": [_vec(p) for p in points],
-        "color": _color(color),
-        "colors": [],
-        "indices": [],
-    }
-
-
-def _jsonable(v: Any) -> Any:
-    """JSON-safe copy: numpy to Python, non-finite floats to None, unknown objects to str."""
-    if isinstance(v, Mapping):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        return float(v) if math.isfinite(v) else None
-    if v is None or isinstance(v, str):
-        return v
-    if hasattr(v, "value") and isinstance(v.value, str):  # enums such as Status
-        return v.value
-    return str(v)
-
-
 # --------------------------------------------------------------------------- recorder
 class Recorder:
-    """Writes a tower scene and any number of trials to one MCAP file.
+    """Writes a tower scene and any number of trials to one new MCAP file.
 
     Use as a context manager or call :meth:`close` in ``finally`` (the MCAP writer has no context
     manager of its own and only a finished file carries the summary/index).
 
     Args:
-        path: Output ``.mcap`` file (parent directories are created).
+        path: Output ``.mcap`` file (parent directories are created). It must not exist unless
+            ``overwrite`` is set: a resumed run records into :func:`attempt_path` instead.
         compression: MCAP chunk compression (``"zstd"``, ``"lz4"`` or ``"none"``).
+        overwrite: Replace an existing file at ``path``.
+
+    Raises:
+        ValueError: Unknown compression.
+        FileExistsError: ``path`` exists and ``overwrite`` is false.
     """
 
-    def __init__(self, path: str | Path, compression: str = "zstd") -> None:
+    def __init__(self, path: str | Path, compression: str = "zstd", *, overwrite: bool = False) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
         if compression not in comp:
             raise ValueError(f"unknown compression {compression!r}; choose one of {sorted(comp)}")
-        self._stream: IO[bytes] = open(self.path, "wb")  # closed in close()
-        self._writer = Writer(self._stream, compression=comp[compression])
-        self._writer.start(profile="", library="towerbench")
-        self._channels: dict[str, int] = {}
-        schema_ids = {
-            name: self._writer.register_schema(name=name, encoding="jsonschema", data=json.dumps(s).encode())
-            for name, s in SCHEMAS.items()
-        }
-        for topic, schema in TOPIC_SCHEMAS.items():
-            self._channels[topic] = self._writer.register_channel(
-                topic=topic, message_encoding="json", schema_id=schema_ids[schema]
-            )
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:  # "x": never truncate a recording of finished trials
+            self._stream: IO[bytes] = open(self.path, "wb" if overwrite else "xb")  # closed in close()
+        except FileExistsError as err:
+            raise FileExistsError(f"recording {str(self.path)!r} exists; record into a new file") from err
+        self._closed = False
         self._seq = 0
         self.n_trials = 0
-        self._closed = False
+        try:
+            self._writer = Writer(self._stream, compression=comp[compression])
+            self._writer.start(profile="", library="towerbench")
+            self._channels: dict[str, int] = {}
+            schema_ids = {
+                name: self._writer.register_schema(name=name, encoding="jsonschema", data=json.dumps(s).encode())
+                for name, s in SCHEMAS.items()
+            }
+            for topic, schema in TOPIC_SCHEMAS.items():
+                self._channels[topic] = self._writer.register_channel(
+                    topic=topic, message_encoding="json", schema_id=schema_ids[schema]
+                )
+        except BaseException:
+            self._closed = True
+            self._stream.close()
+            raise
 
     # -------------------------------------------------------------- low level
-    def _write(self, topic: str, ns: int, msg: Mapping[str, Any]) -> None:
+    def _check_open(self) -> None:
         if self._closed:
             raise RuntimeError(f"recorder {self.path} is closed")
-        data = json.dumps(_jsonable(msg), separators=(",", ":"), allow_nan=False).encode()
-        self._writer.add_message(
-            self._channels[topic], log_time=ns, data=data, publish_time=ns, sequence=self._seq
-        )
-        self._seq += 1
 
     def flush(self) -> None:
         """Write the chunk in progress and flush the file (a crash after this loses nothing before it)."""
+        self._check_open()
         self._writer.flush()
 
     # -------------------------------------------------------------- scene
@@ -365,17 +169,15 @@ class Recorder:
         cylinders: list[dict[str, Any]] = []
         for p in prims:
             kind = str(getattr(p, "kind", ""))
-            color = _color(_KIND_COLORS.get(kind, _MEMBER_COLOR))
-            pose = _pose(p.center, getattr(p, "quat_xyzw", (0, 0, 0, 1)))
+            color = rgba(_KIND_COLORS.get(kind, _MEMBER_COLOR))
+            prim_pose = pose(p.center, getattr(p, "quat_xyzw", (0, 0, 0, 1)))
             if getattr(p, "half_extents", None) is not None:
-                cubes.append(
-                    {"pose": pose, "size": _vec(2.0 * np.asarray(p.half_extents, float)), "color": color}
-                )
+                cubes.append({"pose": prim_pose, "size": vec3(2.0 * np.asarray(p.half_extents, float)), "color": color})
             elif getattr(p, "radius", None) is not None:
                 d = 2.0 * float(p.radius)
                 size = {"x": d, "y": d, "z": float(p.length)}
                 cylinders.append(
-                    {"pose": pose, "size": size, "bottom_scale": 1.0, "top_scale": 1.0, "color": color}
+                    {"pose": prim_pose, "size": size, "bottom_scale": 1.0, "top_scale": 1.0, "color": color}
                 )
             else:
                 log.warning(
@@ -383,25 +185,23 @@ class Recorder:
                     getattr(p, "name", "?"),
                     kind,
                 )
-        ent = _entity("tower", 0, cubes=cubes, cylinders=cylinders)
+        ent = scene_entity("tower", 0, cubes=cubes, cylinders=cylinders)
         ent["metadata"] = [
             {"key": "boxes", "value": str(len(cubes))},
             {"key": "cylinders", "value": str(len(cylinders))},
         ]
-        self._write(TOPIC_TOWER, 0, {"deletions": [], "entities": [ent]})
+        out: list[tuple[str, int, Mapping[str, Any]]] = [(TOPIC_TOWER, 0, {"deletions": [], "entities": [ent]})]
         if base_pose is not None:
             t = np.asarray(base_pose, float)
-            self._write(
-                TOPIC_TF,
-                0,
-                {
-                    "timestamp": _time(0),
-                    "parent_frame_id": WORLD_FRAME,
-                    "child_frame_id": BASE_FRAME,
-                    "translation": _vec(t[:3, 3]),
-                    "rotation": _quat(rotation_to_quat_xyzw(t[:3, :3])),
-                },
-            )
+            tf = {
+                "timestamp": time_msg(0),
+                "parent_frame_id": WORLD_FRAME,
+                "child_frame_id": BASE_FRAME,
+                "translation": vec3(t[:3, 3]),
+                "rotation": quat(rotation_to_quat_xyzw(t[:3, :3])),
+            }
+            out.append((TOPIC_TF, 0, tf))
+        self._write_all(out)
         self.flush()
 
     # -------------------------------------------------------------- trials
@@ -427,8 +227,10 @@ class Recorder:
         Returns:
             The trial's index ``k`` (its slot on the timeline).
         """
+        self._check_open()
         k = self.n_trials
         t0 = (k + 1) * TRIAL_PERIOD_NS
+        out: list[tuple[str, int, Mapping[str, Any]]] = []  # written together at the end
         if metrics is not None and hasattr(metrics, "to_dict"):  # a PathMetrics
             metrics = metrics.to_dict()
         metrics = dict(metrics or {})
@@ -444,33 +246,31 @@ class Recorder:
             seg = np.empty((2 * len(child), 3))
             seg[0::2] = pts[parents[child]]
             seg[1::2] = pts[child]
-            lines.append(_line(LINE_LIST, seg, _TREE_COLORS[i % len(_TREE_COLORS)], 1.0))
+            lines.append(line_primitive(LINE_LIST, seg, _TREE_COLORS[i % len(_TREE_COLORS)], 1.0))
         if lines:
-            self._scene_topic(TOPIC_TREES, "trees", t0, lines=lines)
+            out.append(_scene_update(TOPIC_TREES, "trees", t0, lines=lines))
         else:
-            self._delete(TOPIC_TREES, "trees", t0)
+            out.append(_deletion(TOPIC_TREES, "trees", t0))
 
         probes = extra.get("bas_probes")
         if probes is not None and len(probes):
             pts = _to_world(problem, np.asarray(probes, float))
-            size = _vec((0.008, 0.008, 0.008))
-            spheres = [{"pose": _pose(p), "size": size, "color": _color((0.9, 0.1, 0.6, 0.8))} for p in pts]
-            self._scene_topic(TOPIC_PROBES, "bas_probes", t0, spheres=spheres)
+            size = vec3((0.008, 0.008, 0.008))
+            spheres = [{"pose": pose(p), "size": size, "color": rgba((0.9, 0.1, 0.6, 0.8))} for p in pts]
+            out.append(_scene_update(TOPIC_PROBES, "bas_probes", t0, spheres=spheres))
         else:
-            self._delete(TOPIC_PROBES, "bas_probes", t0)
+            out.append(_deletion(TOPIC_PROBES, "bas_probes", t0))
 
         ell = extra.get("ellipsoid")
         sphere = _ellipsoid_sphere(ell) if ell else None
         if sphere is not None:
-            ent = _entity("ellipsoid", t0, spheres=[sphere])
+            ent = scene_entity("ellipsoid", t0, spheres=[sphere])
             ent["metadata"] = [
-                {"key": k_, "value": repr(float(ell[k_]))}
-                for k_ in ("c_best", "c_min")
-                if ell.get(k_) is not None
+                {"key": k_, "value": repr(float(ell[k_]))} for k_ in ("c_best", "c_min") if ell.get(k_) is not None
             ]
-            self._write(TOPIC_ELLIPSOID, t0, {"deletions": [], "entities": [ent]})
+            out.append((TOPIC_ELLIPSOID, t0, {"deletions": [], "entities": [ent]}))
         else:
-            self._delete(TOPIC_ELLIPSOID, "ellipsoid", t0)
+            out.append(_deletion(TOPIC_ELLIPSOID, "ellipsoid", t0))
 
         path = getattr(result, "path", None)
         ee = metrics.get("ee_path")
@@ -478,11 +278,10 @@ class Recorder:
             ee = _to_world(problem, np.asarray(path, float))
         if ee is not None and len(ee) >= 2:
             color = (0.1, 0.8, 0.2, 1.0) if getattr(result, "success", False) else (0.9, 0.2, 0.2, 1.0)
-            self._scene_topic(
-                TOPIC_PATH, "path", t0, lines=[_line(LINE_STRIP, np.asarray(ee, float), color, 4.0)]
-            )
+            strip = line_primitive(LINE_STRIP, np.asarray(ee, float), color, 4.0)
+            out.append(_scene_update(TOPIC_PATH, "path", t0, lines=[strip]))
         else:
-            self._delete(TOPIC_PATH, "path", t0)
+            out.append(_deletion(TOPIC_PATH, "path", t0))
 
         joints = metrics.get("joint_path")
         if joints is None and path is not None and len(path) and problem is not None:
@@ -493,13 +292,13 @@ class Recorder:
         for i, q in enumerate(joints):
             ns = t0 + i * step
             msg = {
-                "header": {"stamp": _time(ns), "frame_id": BASE_FRAME},
+                "header": {"stamp": time_msg(ns), "frame_id": BASE_FRAME},
                 "name": names[: len(q)],
                 "position": q,
                 "velocity": [],
                 "effort": [],
             }
-            self._write(TOPIC_JOINTS, ns, msg)
+            out.append((TOPIC_JOINTS, ns, msg))
 
         summary = {
             "trial": k,
@@ -514,19 +313,22 @@ class Recorder:
             "n_waypoints": len(joints),
             "metrics": {m: v for m, v in metrics.items() if m not in ("ee_path", "joint_path")},
         }
-        self._write(TOPIC_SUMMARY, t0, summary)
+        out.append((TOPIC_SUMMARY, t0, summary))
+        self._write_all(out)
         self.n_trials += 1
         self.flush()
         return k
 
-    def _scene_topic(self, topic: str, eid: str, ns: int, **prims: list[dict[str, Any]]) -> None:
-        self._write(topic, ns, {"deletions": [], "entities": [_entity(eid, ns, **prims)]})
-
-    def _delete(self, topic: str, eid: str, ns: int) -> None:
-        # remove the previous trial's entity so stale diagnostics are not shown with this trial
-        self._write(
-            topic, ns, {"deletions": [{"timestamp": _time(ns), "type": 0, "id": eid}], "entities": []}
-        )
+    def _write_all(self, messages: list[tuple[str, int, Mapping[str, Any]]]) -> None:
+        """Encode every message first, then add them: an encoding error leaves nothing of the trial."""
+        self._check_open()
+        encoded = [
+            (topic, ns, json.dumps(jsonable(msg), separators=(",", ":"), allow_nan=False).encode())
+            for topic, ns, msg in messages
+        ]
+        for topic, ns, data in encoded:
+            self._writer.add_message(self._channels[topic], log_time=ns, data=data, publish_time=ns, sequence=self._seq)
+            self._seq += 1
 
     # -------------------------------------------------------------- lifetime
     def close(self) -> None:
@@ -546,6 +348,15 @@ class Recorder:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+def _scene_update(topic: str, eid: str, ns: int, **prims: list[dict[str, Any]]) -> tuple[str, int, dict[str, Any]]:
+    return topic, ns, {"deletions": [], "entities": [scene_entity(eid, ns, **prims)]}
+
+
+def _deletion(topic: str, eid: str, ns: int) -> tuple[str, int, dict[str, Any]]:
+    # removes the previous trial's entity so stale diagnostics are not shown with this trial
+    return topic, ns, {"deletions": [{"timestamp": time_msg(ns), "type": 0, "id": eid}], "entities": []}
 
 
 def _to_world(problem: Any, xs: np.ndarray) -> np.ndarray:
@@ -568,20 +379,16 @@ def _ellipsoid_sphere(ell: Mapping[str, Any]) -> dict[str, Any] | None:
     """A SpherePrimitive scaled and rotated to the informed ellipsoid (None unless 3-D and finite)."""
     center = np.asarray(ell.get("center", []), float).reshape(-1)
     radii = np.asarray(ell.get("radii", []), float).reshape(-1)
-    if (
-        center.shape != (3,)
-        or radii.shape != (3,)
-        or not (np.isfinite(center).all() and np.isfinite(radii).all())
-    ):
+    if center.shape != (3,) or radii.shape != (3,) or not (np.isfinite(center).all() and np.isfinite(radii).all()):
         return None
     rot = np.asarray(ell.get("rotation", np.eye(3)), float)
     if np.linalg.det(rot) < 0:  # an SVD-built frame can be a reflection; the shape is symmetric
         rot = rot.copy()
         rot[:, 2] *= -1
     return {
-        "pose": _pose(center, rotation_to_quat_xyzw(rot)),
-        "size": _vec(2.0 * radii),
-        "color": _color((0.95, 0.8, 0.1, 0.15)),
+        "pose": pose(center, rotation_to_quat_xyzw(rot)),
+        "size": vec3(2.0 * radii),
+        "color": rgba((0.95, 0.8, 0.1, 0.15)),
     }
 
 
@@ -613,3 +420,29 @@ def read_messages(path: str | Path, recover: bool = False) -> Iterator[tuple[str
             name = schema.name if schema else ""
             got.append((channel.topic, name, message.log_time, json.loads(message.data)))
     yield from sorted(got, key=lambda m: m[2])  # log-time order like the seeking path; ties in file order
+
+
+# --------------------------------------------------------------------------- one file per attempt
+def _attempt_index(path: Path, stem: str) -> int | None:
+    """0 for ``<stem>.mcap``, ``n`` for ``<stem>.<n>.mcap``, None for any other name."""
+    if path.name == f"{stem}.mcap":
+        return 0
+    m = re.fullmatch(re.escape(stem) + r"\.([1-9][0-9]*)\.mcap", path.name)
+    return int(m.group(1)) if m else None
+
+
+def recording_files(directory: str | Path, stem: str = "trials") -> list[Path]:
+    """The recordings of a run directory in attempt order: ``trials.mcap``, ``trials.1.mcap``, …"""
+    root = Path(directory)
+    if not root.is_dir():
+        return []
+    found = [(i, p) for p in root.glob(f"{stem}*.mcap") if (i := _attempt_index(p, stem)) is not None]
+    return [p for _, p in sorted(found)]
+
+
+def attempt_path(directory: str | Path, stem: str = "trials") -> Path:
+    """The file a new attempt records into: ``trials.mcap``, else the one numbered after the last existing
+    attempt (a gap left by a deleted file is not reused, so attempt order stays file order)."""
+    indices = [_attempt_index(p, stem) or 0 for p in recording_files(directory, stem)]
+    name = f"{stem}.mcap" if not indices else f"{stem}.{max(indices) + 1}.mcap"
+    return Path(directory) / name

@@ -12,7 +12,8 @@ which trials still have to run and where their results go:
   it fails at once.
 * **Nothing written is lost.** Results are flushed per trial; each attempt records into its own MCAP file
   (``trials.mcap``, ``trials.1.mcap``, …; finished in ``finally``); the summary and OMPL log are replaced
-  atomically; SIGTERM ends the job like Ctrl-C (the recording is finished, the world's temp dir removed).
+  atomically; SIGTERM ends the job like Ctrl-C: the running trial is cancelled at its next deadline poll and not
+  recorded, the recording is finished and the world's temp dir removed.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ from towerbench.bench.results import (
 from towerbench.bench.summary import INVALID_STATUSES, format_summary, summarize
 from towerbench.bench.trial import outcome_fields, run_trial, trial_seed
 from towerbench.errors import ConfigError, InvalidStateError, OutputError, QueryError, TowerbenchError
-from towerbench.planner import Budget, Planner, get_planner_class, planner_distribution
+from towerbench.planner import Budget, Planner, clear_cancel, get_planner_class, planner_distribution, request_cancel
 from towerbench.problem_api import ProblemAPI
 from towerbench.provenance import code_revision
 
@@ -72,24 +73,52 @@ LOCK_NAME = ".towerbench.lock"
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread so the job unwinds like Ctrl-C (``finally`` blocks run)."""
+    """SIGTERM or SIGINT ended the job (a subclass of KeyboardInterrupt, so it unwinds like Ctrl-C)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"terminated by signal {signum}")
+        self.signum = signum
+
+
+class _Stop:
+    """The signal state of a running job: the first SIGTERM/SIGINT cancels the running trial."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def check(self) -> None:
+        """Raise :class:`Terminated` if a signal arrived (called between trials)."""
+        if self.signum is not None:
+            raise Terminated(self.signum)
 
 
 @contextlib.contextmanager
-def terminate_as_interrupt() -> Iterator[None]:
-    """While active, SIGTERM raises :class:`Terminated` in the main thread (elsewhere: a no-op)."""
+def stop_on_signals() -> Iterator[_Stop]:
+    """Turn SIGTERM and SIGINT into a cooperative stop while a job runs (main thread only).
+
+    The first signal cancels the running planner call at its next deadline poll (raising from a signal
+    handler while a native planner calls back into Python would abort the process); the cut trial is not
+    recorded and :class:`Terminated` is raised between trials, so ``finally`` blocks finish the recording and
+    close the world. A second signal raises at once.
+    """
+    stop = _Stop()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield stop
         return
 
     def handler(signum: int, frame: Any) -> None:
-        raise Terminated(f"terminated by signal {signum}")
+        if stop.signum is not None:
+            raise Terminated(signum)
+        stop.signum = signum
+        request_cancel()
 
-    old = signal.signal(signal.SIGTERM, handler)
+    old = {sig: signal.signal(sig, handler) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
-        yield
+        yield stop
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for sig, h in old.items():
+            signal.signal(sig, h)
+        clear_cancel()
 
 
 @contextlib.contextmanager
@@ -270,12 +299,12 @@ class TrialRunner:
         """
         try:
             self.out_dir.mkdir(parents=True, exist_ok=True)
-            with run_dir_lock(self.out_dir), terminate_as_interrupt():
-                return self._run_locked()
+            with run_dir_lock(self.out_dir), stop_on_signals() as stop:
+                return self._run_locked(stop)
         except OSError as err:
             raise _output_error(err) from err
 
-    def _run_locked(self) -> list[dict[str, Any]]:
+    def _run_locked(self, stop: _Stop) -> list[dict[str, Any]]:
         s = self.spec
         if self.results_path.exists() and self.results_path.stat().st_size > 0 and not s.resume:
             raise ConfigError(f"{self.results_path} already has trials: pass resume=true or another hydra.run.dir")
@@ -309,7 +338,9 @@ class TrialRunner:
                 with TrialProgress(len(plan), len(plan) - len(todo), f"{s.planner} r{s.region} {s.space}",
                                    enabled=s.progress) as bar:
                     for base in todo:
+                        stop.check()
                         rec, problem, result, metrics = self.run_trial(source, cls(**params), base)
+                        stop.check()  # a trial cut short by a signal is not a result
                         rec.update(
                             host=host,
                             started_at=_dt.datetime.now().isoformat(timespec="seconds"),

@@ -49,7 +49,7 @@ def warm_up() -> float:
     if _warmed:
         return 0.0
     t0 = time.perf_counter()
-    from towerbench.collision import warm_up as warm_kernels
+    from towerbench.kernels import warm_up as warm_kernels
 
     warm_kernels()
     _warmed = True

@@ -153,7 +153,7 @@ def write_corrected_scene(report: RegistrationReport, out: str | Path) -> Path:
 
 def register_main(argv: Sequence[str]) -> int:
     """``towerbench register region=N [seed=S] [views=K] [refine=true] [out=DIR]``."""
-    from towerbench.cli import parse_overrides
+    from towerbench.args import parse_overrides
 
     o = parse_overrides(argv, {"region": 1, "seed": 0, "views": 8, "refine": True, "out": None})
     rep = simulate_registration(int(o["region"]), int(o["seed"]), int(o["views"]), refine=bool(o["refine"]))
@@ -177,7 +177,7 @@ def register_main(argv: Sequence[str]) -> int:
 
 def execute_main(argv: Sequence[str]) -> int:
     """``towerbench execute region=1 query=test_b planner=bbirrt [time=10] [seed=0] [space=task]``."""
-    from towerbench.cli import parse_overrides
+    from towerbench.args import parse_overrides
     from towerbench.errors import ConfigError
     from towerbench.planner import Budget, make_planner
     from towerbench.problem import make_problem

@@ -2,7 +2,7 @@
 
 Training (:func:`train_sampler_main`) runs a reference planner (default ``bbirrt``: anytime, informed,
 so its paths are refined toward the shortest) with a time budget on the *training* queries of every
-region — the Gym env's split, every fourth query held out (:func:`towerbench.envs.tower_arm.split_queries`)
+region — the one train/test split, every fourth query held out (:func:`towerbench.queries.split_queries`)
 — and fits :func:`towerbench.planners.learned_model.fit_sampler_model` to the successful paths::
 
     towerbench train-sampler [out=assets/models/learned_sampler.npz] [seed=0] [runs=3] [iterations=60]
@@ -11,7 +11,9 @@ region — the Gym env's split, every fourth query held out (:func:`towerbench.e
 Evaluation (:func:`evaluate_main`) compares ``learned`` with ``rrt_star_connect`` (the same planner with
 uniform sampling) on the *held-out* queries, stopping at the first solution, with paired seeds::
 
-    python -m towerbench.bench.train_sampler evaluate [seeds=10] [time_limit=5.0] [out=leaderboard/learned_sampler.md]
+    towerbench eval-sampler [seeds=10] [time_limit=5.0] [out=leaderboard/learned_sampler.md]
+
+(also ``python -m towerbench.training.sampler {train|evaluate} [key=value ...]``).
 
 Trial seeds derive from ``SeedSequence([seed, region, query id, run])``, as in ``towerbench run``.
 """
@@ -31,13 +33,13 @@ from typing import Any
 import numpy as np
 
 from towerbench import __version__
-from towerbench.cli import parse_overrides
+from towerbench.args import parse_overrides
 from towerbench.errors import ConfigError, InvalidStateError
 from towerbench.planner import Budget, Planner, get_planner_class
 from towerbench.planners.learned import LearnedSamplerRRTConnect, default_model_path
 from towerbench.planners.learned_model import SamplerModel, fit_sampler_model
 from towerbench.problem import make_problem
-from towerbench.queries import Query, load_queries, queries_hash, query_file
+from towerbench.queries import Query, load_queries, queries_hash, query_file, split_queries
 from towerbench.world import World
 
 log = logging.getLogger(__name__)
@@ -63,14 +65,7 @@ EVAL_DEFAULTS: dict[str, Any] = {
     "regions": [1, 2, 3],
     "out": "leaderboard/learned_sampler.md",
 }
-EVAL_COMMAND = "python -m towerbench.bench.train_sampler evaluate"
-
-
-def query_split(queries: Sequence[Query], split: str) -> list[Query]:
-    """The ``"train"`` / ``"test"`` part of a query set: the Gym env's split (every fourth held out)."""
-    from towerbench.envs.tower_arm import split_queries  # the one place the split is defined
-
-    return split_queries(queries, split)
+EVAL_COMMAND = "towerbench eval-sampler"
 
 
 def trial_rng(seed: int, region: int, query: int, run: int) -> np.random.Generator:
@@ -115,7 +110,7 @@ def collect_paths(
     budget = Budget(time_limit=float(time_limit), max_iterations=iterations)
     for region in regions:
         key = str(region)
-        train = query_split(load_queries(region), "train")
+        train = split_queries(load_queries(region), "train")
         if not straight:
             train = [q for q in train if not q.straight_line_free]
         if max_queries is not None:
@@ -151,8 +146,14 @@ def train_sampler(argv: Sequence[str]) -> tuple[SamplerModel, Path, float]:
     if "task" not in planner.spaces:
         raise ConfigError(f"reference planner {o['planner']!r} must support the task space")
     paths, shoulders, info = collect_paths(
-        planner, regions, int(o["runs"]), float(o["time_limit"]), int(o["seed"]), o["max_queries"],
-        bool(o["straight"]), None if o["iterations"] is None else int(o["iterations"]),
+        planner,
+        regions,
+        int(o["runs"]),
+        float(o["time_limit"]),
+        int(o["seed"]),
+        o["max_queries"],
+        bool(o["straight"]),
+        None if o["iterations"] is None else int(o["iterations"]),
     )
     metadata = {
         **info,
@@ -179,8 +180,41 @@ def train_sampler(argv: Sequence[str]) -> tuple[SamplerModel, Path, float]:
     return model, out, elapsed
 
 
+def _yaml(value: Any) -> str:
+    """``value`` as it would be typed on the command line (YAML spelling: null, true, [1,2])."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, list):
+        return "[" + ",".join(_yaml(v) for v in value) + "]"
+    return str(value)
+
+
+def _usage(command: str, defaults: dict[str, Any], what: str) -> str:
+    keys = "\n".join(f"  {k}={_yaml(v)}" for k, v in defaults.items())
+    return f"usage: towerbench {command} [key=value ...]\n\n{what}\n\nkeys and defaults:\n{keys}"
+
+
+TRAIN_USAGE = _usage(
+    "train-sampler",
+    TRAIN_DEFAULTS,
+    "Fit the learned planner's sampling model to reference paths on the training queries\n"
+    "(out=null: the packaged assets/models/learned_sampler.npz).",
+)
+EVAL_USAGE = _usage(
+    "eval-sampler",
+    EVAL_DEFAULTS,
+    "Compare learned with rrt_star_connect on the held-out queries and write a Markdown table.",
+)
+HELP_FLAGS = ("-h", "--help")
+
+
 def train_sampler_main(argv: Sequence[str]) -> int:
     """``towerbench train-sampler [key=value ...]`` (keys: see :data:`TRAIN_DEFAULTS`); exit status."""
+    if any(a in HELP_FLAGS for a in argv):
+        print(TRAIN_USAGE)
+        return 0
     train_sampler(argv)
     return 0
 
@@ -188,11 +222,9 @@ def train_sampler_main(argv: Sequence[str]) -> int:
 # ------------------------------------------------------------------------------------------ evaluation
 def evaluate(argv: Sequence[str]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Held-out comparison of ``learned`` and ``rrt_star_connect``; one row per region and planner."""
-    from towerbench.planners.bbirrt import RRTStarConnect
-
     o = parse_overrides(argv, EVAL_DEFAULTS)
     planners: dict[str, Planner] = {
-        "rrt_star_connect": RRTStarConnect(),
+        "rrt_star_connect": get_planner_class("rrt_star_connect")(),
         "learned": LearnedSamplerRRTConnect(lam=float(o["lam"]), model=o["model"]),
     }
     budget = Budget(time_limit=float(o["time_limit"]), stop_at_first=True)
@@ -200,7 +232,7 @@ def evaluate(argv: Sequence[str]) -> tuple[list[dict[str, Any]], dict[str, Any]]
     rows = []
     pooled: dict[str, list] = {name: [] for name in planners}
     for region in [int(r) for r in o["regions"]]:
-        test = query_split(load_queries(region), "test")
+        test = split_queries(load_queries(region), "test")
         with World(region) as world:
             problems = _problems(world, region, test)
             by_planner: dict[str, list] = {}
@@ -223,9 +255,7 @@ def evaluate(argv: Sequence[str]) -> tuple[list[dict[str, Any]], dict[str, Any]]
     return rows, o
 
 
-def _row(
-    region: int | str, query: str, planner: str, results: list, baseline: list | None = None
-) -> dict[str, Any]:
+def _row(region: int | str, query: str, planner: str, results: list, baseline: list | None = None) -> dict[str, Any]:
     """Summary of one group of trials; a failure's first-solution time is +inf (slower than any success).
 
     With ``baseline`` (the same trials, paired by seed, of ``rrt_star_connect``), ``p_time`` is the
@@ -256,8 +286,10 @@ def _row(
 
 
 def _fmt(x: float, digits: int) -> str:
-    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else (
-        "> budget" if math.isinf(x) else f"{x:.{digits}f}"
+    return (
+        "—"
+        if x is None or (isinstance(x, float) and math.isnan(x))
+        else ("> budget" if math.isinf(x) else f"{x:.{digits}f}")
     )
 
 
@@ -271,8 +303,9 @@ def write_table(rows: list[dict[str, Any]], o: dict[str, Any], argv: Sequence[st
         f"`learned` (λ = {o['lam']}) and `rrt_star_connect` are the same RRT\\* Connect code; only the sampler",
         "differs. Task space, stop at the first solution, time budget "
         f"{o['time_limit']} s, "
-        + ("no iteration cap," if o["iter_max"] is None
-           else f"the planners' iteration cap iter_max = {o['iter_max']},"),
+        + (
+            "no iteration cap," if o["iter_max"] is None else f"the planners' iteration cap iter_max = {o['iter_max']},"
+        ),
         f"{o['seeds']} seeds per query (paired: both planners get the same seeds).",
         "Held-out queries: every fourth query of each region (ids 3, 7, 11, …), never seen in training.",
         "Median first-solution time counts a failure as slower than any success; cost is the median",
@@ -302,6 +335,9 @@ def write_table(rows: list[dict[str, Any]], o: dict[str, Any], argv: Sequence[st
 
 def evaluate_main(argv: Sequence[str]) -> int:
     """``evaluate [key=value ...]`` (keys: see :data:`EVAL_DEFAULTS`): run and write the table; exit status."""
+    if any(a in HELP_FLAGS for a in argv):
+        print(EVAL_USAGE)
+        return 0
     rows, o = evaluate(argv)
     write_table(rows, o, argv, Path(o["out"]))
     log.info("wrote %s", o["out"])
@@ -314,7 +350,7 @@ def _main(argv: Sequence[str]) -> int:
         return evaluate_main(argv[1:])
     if argv and argv[0] == "train":
         return train_sampler_main(argv[1:])
-    raise ConfigError("usage: python -m towerbench.bench.train_sampler {train|evaluate} [key=value ...]")
+    raise ConfigError("usage: python -m towerbench.training.sampler {train|evaluate} [key=value ...]")
 
 
 if __name__ == "__main__":

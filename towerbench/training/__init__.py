@@ -1,0 +1,12 @@
+"""Learning on the benchmark: reinforcement learning on the Gym environments and the learned sampler's fit.
+
+The room above the environments (:mod:`towerbench.envs`), the planners and the benchmark (:mod:`towerbench.bench`),
+which import nothing from here:
+
+* :mod:`towerbench.training.sb3`: ``towerbench train``, stable-baselines3 agents on ``TowerArm-v0`` /
+  ``TowerArmGoal-v0`` (the ``rl`` extra), evaluated on the held-out queries;
+* :mod:`towerbench.training.sampler`: ``towerbench train-sampler`` / ``eval-sampler``, the ``learned``
+  planner's sampling model fitted to reference paths on the training queries.
+
+Both use the one train/test split of the query sets, :func:`towerbench.queries.split_queries`.
+"""
