@@ -31,6 +31,7 @@ from __future__ import annotations
 import functools
 import os
 from collections.abc import Callable
+from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -40,7 +41,6 @@ from towerbench.planners.learned_model import SamplerModel, query_frame
 
 from towerbench.planner import Deadline, Param
 from towerbench.problem_api import ProblemAPI
-from towerbench.resources import asset_path
 from towerbench.types import State
 
 #: The shipped model, relative to the packaged assets.
@@ -49,7 +49,8 @@ DEFAULT_MODEL = ("models", "learned_sampler.npz")
 
 def default_model_path() -> Path:
     """Path of the shipped trained model."""
-    return asset_path(*DEFAULT_MODEL)
+    # importlib.resources rather than towerbench.resources: plugins import only the planner API
+    return Path(str(resources.files("towerbench.assets"))).joinpath(*DEFAULT_MODEL)
 
 
 @functools.lru_cache(maxsize=8)

@@ -15,9 +15,11 @@ from towerbench.planners.common.informed import (
     rotation_to_world,
     sample_unit_ball,
 )
-from towerbench.planners.common.paths import join_trees, path_length
+from towerbench.planners.common.paths import join_trees, path_length, shortcut
+from towerbench.planners.common.rrt_star_connect_core import RRTStarOps
 from towerbench.planners.common.tree import Tree
 
+from towerbench.planner import Budget
 from towerbench.testing import ToyProblem
 
 
@@ -220,3 +222,55 @@ def test_paths_join_and_length() -> None:
     path = join_trees(ts, i, tg, j)
     assert path.tolist() == [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]
     assert path_length(path) == pytest.approx(2.0)
+
+
+# ---------------------------------------------------------------------------------------------- deadline
+class _CountingRng:
+    """Wraps a generator and counts ``uniform`` / ``standard_normal`` draws (one per inner-loop pass)."""
+
+    def __init__(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.draws = 0
+
+    def uniform(self, *args, **kwargs):
+        self.draws += 1
+        return self.rng.uniform(*args, **kwargs)
+
+    def standard_normal(self, *args, **kwargs):
+        self.draws += 1
+        return self.rng.standard_normal(*args, **kwargs)
+
+    def random(self, *args, **kwargs):
+        return self.rng.random(*args, **kwargs)
+
+
+def test_inner_loops_stop_at_an_expired_deadline() -> None:
+    expired = Budget(time_limit=1.0).deadline(t0=-1e6)
+    live = Budget(time_limit=1e6).deadline()
+    # BAS: every redraw is rejected; the live deadline lets all 1 + max_redraws draws run, the expired one one
+    for deadline, draws in ((live, 51), (expired, 1)):
+        beetle = Beetle(np.full(3, 0.5), np.full(3, 0.9), L_step=0.05, eta=0.1, max_redraws=50)
+        rng = _CountingRng(0)
+        assert beetle.update(rng, lambda x: False, deadline=deadline) is False
+        assert rng.draws == draws and beetle.t == 1
+    # informed rejection sampling: a small ellipsoid outside the box rejects every try
+    for deadline, draws in ((live, 1000), (expired, 1)):
+        sampler = InformedSampler(np.full(3, 1.5), np.full(3, 1.6), np.zeros(3), np.ones(3), max_tries=1000,
+                                  deadline=deadline)
+        rng = _CountingRng(1)
+        x = sampler.sample(1.05 * sampler.c_min, rng)
+        assert rng.draws == draws and np.all((x >= 0) & (x <= 1))  # the clipped last candidate
+    # shortcutting: no attempt after the deadline
+    path = np.array([[0.1, 0.1, 0.1], [0.5, 0.9, 0.5], [0.9, 0.9, 0.9], [0.9, 0.1, 0.9]])
+    assert np.array_equal(shortcut(path, ToyProblem(3), np.random.default_rng(0), deadline=expired), path)
+    assert len(shortcut(path, ToyProblem(3), np.random.default_rng(0), iterations=50, deadline=live)) < len(path)
+
+
+def test_extend_that_cannot_move_adds_nothing() -> None:
+    prob = ToyProblem(3)
+    tree = Tree(prob.start, target=prob.goal)
+    ops = RRTStarOps(prob, step=1e-300, radius_cap=0.1, gamma=1.0, kinematics=False)
+    assert ops.extend(tree, 0, prob.goal) == (-1, False) and tree.n == 1
+    assert ops.connect(tree, prob.goal) == -1 and tree.n == 1  # once an endless loop adding nodes in place
+    expired = RRTStarOps(prob, 0.05, 0.1, 1.0, kinematics=False, deadline=Budget(1.0).deadline(t0=-1e6))
+    assert expired.connect(tree, prob.goal) == -1 and tree.n == 1

@@ -287,7 +287,8 @@ def test_console_script_bad_input(tmp_path: Path, plugin_dir: Path, override: st
     ("override", "needle"),
     [
         ("planner=nope", "unknown planner 'nope'"),
-        ("region=7", "unknown region '7'"),
+        ("region=7", "unknown region 7"),
+        ("region=x", "region=x"),
         ("time_limit=-1", "time_limit must be > 0"),
         ("max_iterations=0", "max_iterations"),
         ("runs=abc", "could not be converted to Integer"),
@@ -296,7 +297,10 @@ def test_console_script_bad_input(tmp_path: Path, plugin_dir: Path, override: st
         ("queries=[0", "invalid config"),
         ("planner.params.bogus=1", "not in struct"),
         ("+planner.params.bogus=1", "unknown parameter"),
-        ("-m time_limit=1,-2", "time_limit must be > 0"),  # a sweep fails before any job runs
+        ("runs=2.5", "runs=2.5"),
+        ("execute=maybe", "execute=maybe"),
+        ("planner.params.samples=abc", "samples='abc'"),  # the planner class validates, before any trial
+        ("-m time_limit=-2,1", "time_limit must be > 0"),  # a sweep stops at the bad job
     ],
 )
 def test_bad_input_is_one_line(
@@ -305,20 +309,15 @@ def test_bad_input_is_one_line(
     from towerbench.cli import main
 
     out = tmp_path / "out"
-    args = [
-        "run",
-        "planner=toy_line",
-        "region=1",
-        FACTORY,
-        *override.split(),
-        f"hydra.run.dir={out}",
-        f"hydra.sweep.dir={out}",
-    ]
+    flags = [a for a in override.split() if a.startswith("-")]  # Hydra flags go first
+    rest = [a for a in override.split() if not a.startswith("-")]
+    args = ["run", *flags, "planner=toy_line", "region=1", FACTORY, *rest]
+    args += [f"hydra.run.dir={out}", f"hydra.sweep.dir={out}"]
     assert main(args) == 2
     err = capfd.readouterr().err
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("towerbench: error:") and needle in lines[0], err
-    assert not (out / "results.jsonl").exists()
+    assert not list(out.rglob("results.jsonl"))  # the error came before any trial
 
 
 def test_compose_api(in_process_plugin: Path) -> None:
@@ -329,13 +328,13 @@ def test_compose_api(in_process_plugin: Path) -> None:
     register_configs()
     with initialize_config_module("towerbench.conf", version_base="1.3"):
         default = compose("run")
-        assert default.planner.name == "bbirrt" and default.region.id == 2
+        assert default.planner.name == "bbirrt" and default.region == 2
         assert (default.space, default.time_limit, default.runs, default.queries) == ("task", 5.0, 1, None)
         cfg = compose(
             "run",
             overrides=[
                 "planner=toy_line",
-                'region="3"',
+                "region=3",
                 "space=joint",
                 "runs=3",
                 "queries=[0,2]",
@@ -353,7 +352,8 @@ def test_compose_api(in_process_plugin: Path) -> None:
         3,
         (0, 2),
     )
-    assert (spec.stop_at_first, spec.max_iterations, spec.planner_params) == (True, 50, {})
+    assert (spec.stop_at_first, spec.max_iterations) == (True, 50)
+    assert spec.planner_params == {"samples": 4000}  # resolved: the class's defaults
 
 
 def test_runner_in_process_seeds_crash_and_problem_factory(in_process_plugin: Path, tmp_path: Path) -> None:
@@ -388,7 +388,7 @@ def test_runner_in_process_seeds_crash_and_problem_factory(in_process_plugin: Pa
     assert len(made) == 2 and [r["trial_seed"] for r in a] == [trial_seed(7, 1, 1, k)[0] for k in (0, 1)]
     assert [r["ee_path"] for r in a] == [r["ee_path"] for r in b]  # same seeds, same streams
     crash = TrialRunner(
-        dataclasses.replace(spec, planner="toy_crash"), tmp_path / "c", problem_factory=factory
+        dataclasses.replace(spec, planner="toy_crash", planner_params={}), tmp_path / "c", problem_factory=factory
     )
     recs = crash.run()
     assert [r["status"] for r in recs] == ["crash", "crash"] and "boom" in recs[0]["error"]

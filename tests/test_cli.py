@@ -55,3 +55,58 @@ def test_planners_lists_registered(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["planners"]) == 0
     names = capsys.readouterr().out.split()
     assert {"bbirrt", "rrt_star_connect", "a_star", "ompl_rrt_connect"} <= set(names)
+
+
+# --------------------------------------------------------------------------- one argument parser
+def test_parse_overrides_types_from_defaults() -> None:
+    from towerbench.args import REQUIRED, HelpRequested, parse_overrides
+    from towerbench.errors import ConfigError
+
+    allowed = {"n": 3, "t": 0.5, "flag": False, "ids": [1], "name": "a", "out": None, "need": REQUIRED}
+    o = parse_overrides(["n=7", "t=2", "flag=true", "ids=[4,5]", "name=7", "out=x", "need=1"], allowed)
+    assert o == {"n": 7, "t": 2.0, "flag": True, "ids": [4, 5], "name": 7, "out": "x", "need": 1}
+    assert isinstance(o["t"], float)
+    for bad, needle in [
+        (["n=abc", "need=1"], "n must be an int"),
+        (["n=2.5", "need=1"], "n must be an int"),
+        (["flag=maybe", "need=1"], "flag must be a bool"),
+        (["t=true", "need=1"], "t must be a float"),
+        (["n=null", "need=1"], "n=null"),
+        (["n=1", "n=2", "need=1"], "more than once"),
+        ([], "missing required key(s): ['need']"),
+        (["bogus=1", "need=1"], "unknown key(s) ['bogus']"),
+        (["n"], "expected key=value"),
+    ]:
+        with pytest.raises(ConfigError) as info:
+            parse_overrides(bad, allowed)
+        assert needle in str(info.value) and "\n" not in str(info.value), (bad, str(info.value))
+    assert parse_overrides(["n=null"], {"n": 3}, nullable={"n"}) == {"n": None}
+    with pytest.raises(HelpRequested) as req:
+        parse_overrides(["n=1", "--help"], allowed, command="demo")
+    assert req.value.usage.startswith("usage: towerbench demo") and "need" in req.value.usage
+    assert req.value.allowed == allowed
+
+
+def test_cli_and_bench_do_not_import_each_other() -> None:
+    """``parse_overrides`` lives in the leaf ``towerbench.args``: no cli <-> bench import cycle."""
+    import ast
+
+    import towerbench
+
+    root = Path(towerbench.__file__).parent
+    offenders = []
+    for path in root.rglob("*.py"):
+        if path.name == "cli.py" and path.parent == root:
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module == "towerbench.cli":
+                offenders.append(str(path.relative_to(root)))
+    assert offenders == []
+    args_src = (root / "args.py").read_text()
+    assert "import towerbench" not in args_src.replace("from towerbench.errors", "")
+
+
+def test_export_rejects_a_mistyped_value(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["export", "region=2", "out=x", "margin=wide"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "margin='wide'" in err and "float" in err

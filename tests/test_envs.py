@@ -40,6 +40,24 @@ def test_registered_lazily_and_idempotent() -> None:
     assert spec.max_episode_steps == 200
 
 
+def test_import_registers_without_loading_env_modules() -> None:
+    """``import towerbench`` registers string entry points only: no env module (hence no PyBullet) is loaded."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, gymnasium, towerbench\n"
+        "ids = [i for i, s in gymnasium.registry.items() if str(s.entry_point).startswith('towerbench.')]\n"
+        "assert {'TowerArm-v0', 'TowerArmGoal-v0'} <= set(ids), ids\n"
+        "assert all(isinstance(gymnasium.spec(i).entry_point, str) for i in ids)\n"
+        "heavy = ('pybullet', 'towerbench.envs.tower_arm', 'towerbench.envs.goal_env')\n"
+        "loaded = [m for m in heavy if m in sys.modules]\n"
+        "assert not loaded, loaded\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+
+
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_checkers_pass_without_warnings(env_id: str, queries: list[Query] | None) -> None:
     from gymnasium.utils.env_checker import check_env

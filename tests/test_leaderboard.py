@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import difflib
 import hashlib
 import io
 import json
@@ -340,7 +341,7 @@ def sweep_records(rng: np.random.Generator, planner: str, params: dict[str, Any]
     for q in range(3):
         for k in range(2):
             rec = synthetic_record(rng, planner, 2, q, k)
-            rec.update(planner_params=params, time_limit=2.0, **kw)
+            rec.update({"planner_params": params, "time_limit": 2.0, **kw})
             key = json.dumps([planner, params, q, k, sorted(kw.items())], sort_keys=True)
             rec["trial_id"] = hashlib.sha256(key.encode()).hexdigest()
             out.append(rec)
@@ -448,4 +449,6 @@ def test_the_committed_leaderboard_regenerates_byte_identically(tmp_path: Path) 
     command = "towerbench leaderboard results=leaderboard/results out=leaderboard"
     lb.write_leaderboard(REPO / "leaderboard" / "results", out, command=command)
     for name in COMMITTED:
-        assert (out / name).read_bytes() == (REPO / "leaderboard" / name).read_bytes(), name
+        got, committed = (out / name).read_bytes(), (REPO / "leaderboard" / name).read_bytes()
+        diff = difflib.unified_diff(committed.decode().splitlines(), got.decode().splitlines(), lineterm="", n=0)
+        assert got == committed, f"{name} differs from the committed file:\n" + "\n".join(list(diff)[:20])

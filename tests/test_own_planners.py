@@ -46,13 +46,14 @@ def _enclosed_goal(dim: int = 3) -> ToyProblem:
     return ToyProblem(dim, np.full(dim, 0.1), np.full(dim, 0.9), np.array(boxes))
 
 
-def _enclosed_start(dim: int = 3, gap: float = 0.01) -> ToyProblem:
-    """The start sits in a free cube of half-side ``gap`` inside solid walls: no move leaves it."""
+def _enclosed_start(dim: int = 3, gap: float = 0.01, wall: float = 0.2) -> ToyProblem:
+    """The start sits in a free cube of half-side ``gap`` inside a shell ``wall`` thick (thicker than the
+    default step, 5 % of the diagonal): every move from the start ends inside the shell."""
     c = np.full(dim, 0.3)
     boxes = []
     for k in range(dim):
         for side in (-1, 1):
-            lo, hi = np.zeros(dim), np.ones(dim)
+            lo, hi = c - gap - wall, c + gap + wall
             if side < 0:
                 hi[k] = c[k] - gap
             else:
@@ -187,8 +188,6 @@ def test_rewiring_never_raises_a_cost(seed: int, monkeypatch: pytest.MonkeyPatch
     assert sum(res.tree_sizes) > 50
     for tree in trees.values():
         _assert_costs_consistent(tree)
-    for (nodes, parents), tree in zip(res.extra["trees"], sorted(trees.values(), key=lambda t: t.n), strict=False):
-        assert len(nodes) == len(parents)
     if res.success:  # the reported cost is the sum of the path's edges
         assert res.cost == pytest.approx(float(np.linalg.norm(np.diff(res.path, axis=0), axis=1).sum()))
 

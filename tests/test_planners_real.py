@@ -1,4 +1,7 @@
-"""Every registered planner on the real tower problem: first query of each region, dense re-check."""
+"""Every registered planner on the real tower problem: first query of each region, dense re-check.
+
+20 planners x 3 regions with 30 s budgets, and fresh-process determinism runs: slow (``-m slow``).
+"""
 
 from __future__ import annotations
 
@@ -11,6 +14,8 @@ import pytest
 from towerbench.planner import Budget, Status, available_planners, make_planner
 from towerbench.problem import make_problem
 from towerbench.world import World
+
+pytestmark = pytest.mark.slow
 
 PLANNERS = available_planners()
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import signal
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -296,3 +298,85 @@ def test_runner_style_call_with_path_metrics_and_record_meta(tmp_path: Path) -> 
     assert summary["metrics"]["cost_cm"] == 12.5 and "joint_path" not in summary["metrics"]
     assert "joint_path" not in summary["meta"] and summary["meta"]["planner"] == "bbirrt"
     assert sum(t == rec.TOPIC_JOINTS for t, *_ in msgs) == len(met["joint_path"])
+
+
+# --------------------------------------------------------------------------- resume and interruption
+class SigtermDuringFK(JointProblem):
+    """A joint-space problem that delivers SIGTERM to this process when it maps the path (marked 9.0).
+
+    The trees are mapped (and, without buffering, would be written) before the path.
+    """
+
+    def ee_position(self, q: np.ndarray) -> np.ndarray:
+        if np.any(np.asarray(q) == 9.0):
+            os.kill(os.getpid(), signal.SIGTERM)
+        return super().ee_position(q)
+
+
+class Terminated(Exception):
+    """What a SIGTERM handler raises, like the runner's (SIGTERM handled as SIGINT)."""
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    raise Terminated(signum)
+
+
+def test_sigterm_mid_trial_then_close_leaves_a_finished_file_without_the_half_trial(tmp_path: Path) -> None:
+    path = tmp_path / "trials.mcap"
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        r = rec.Recorder(path)
+        try:
+            r.scene(primitives(), base_pose())
+            res, met = task_result(np.random.default_rng(3))
+            r.trial(META, None, res, met)
+            half = PlanResult(
+                True, Status.EXACT, path=np.full((3, 6), 9.0), extra={"trees": [tree(np.random.default_rng(4), 5, 6)]}
+            )
+            with pytest.raises(Terminated):
+                r.trial({**META, "run": 1, "space": "joint"}, SigtermDuringFK(), half, None)
+        finally:
+            r.close()
+            r.close()  # a second close (e.g. the runner's and a context manager's) is a no-op
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    with open(path, "rb") as f:  # the seeking reader needs the summary and footer that close() wrote
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics.message_count == sum(expected_counts(5, trials=1).values())
+    msgs = list(rec.read_messages(path))
+    assert [p["trial"] for t, _, _, p in msgs if t == rec.TOPIC_SUMMARY] == [0]
+    assert max(ns for _, _, ns, _ in msgs) < 2 * rec.TRIAL_PERIOD_NS  # nothing in the interrupted trial's slot
+
+
+def test_a_recording_is_never_overwritten(tmp_path: Path) -> None:
+    path = tmp_path / "trials.mcap"
+    with rec.Recorder(path) as r:
+        r.scene(primitives(), base_pose())
+    before = path.read_bytes()
+    with pytest.raises(FileExistsError, match="trials.mcap"):
+        rec.Recorder(path)
+    assert path.read_bytes() == before
+    with rec.Recorder(path, overwrite=True) as r:
+        pass
+    assert path.read_bytes() != before and list(rec.read_messages(path)) == []
+
+
+def test_one_file_per_attempt_keeps_every_attempts_trials(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    assert rec.recording_files(run_dir) == [] and rec.attempt_path(run_dir) == run_dir / "trials.mcap"
+    rng = np.random.default_rng(6)
+    for attempt in range(3):  # a run killed twice and resumed: each attempt records into its own file
+        with rec.Recorder(rec.attempt_path(run_dir)) as r:
+            r.scene(primitives(), base_pose())
+            res, met = task_result(rng)
+            r.trial({**META, "run": attempt}, None, res, met)
+    files = rec.recording_files(run_dir)
+    assert [f.name for f in files] == ["trials.mcap", "trials.1.mcap", "trials.2.mcap"]
+    runs = [p["meta"]["run"] for f in files for t, _, _, p in rec.read_messages(f) if t == rec.TOPIC_SUMMARY]
+    assert runs == [0, 1, 2]
+    # numeric attempt order, other names ignored, a gap is not reused
+    for name in ("trials.10.mcap", "trials.x.mcap", "other.mcap", "trials.01.mcap"):
+        (run_dir / name).write_bytes(b"")
+    (run_dir / "trials.1.mcap").unlink()
+    assert [f.name for f in rec.recording_files(run_dir)] == ["trials.mcap", "trials.2.mcap", "trials.10.mcap"]
+    assert rec.attempt_path(run_dir).name == "trials.11.mcap"

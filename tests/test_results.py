@@ -13,11 +13,12 @@ from towerbench.bench.results import (
     REJECTED_NAME,
     ResultsError,
     ResultsWriter,
-    done_keys,
+    done_identities,
     host_info,
+    quarantine,
     read_results,
-    repair_tail,
-    trial_key,
+    record_identity,
+    trial_identity,
     validate_record,
     versions,
 )
@@ -86,31 +87,37 @@ def test_partial_last_line_is_moved_aside_not_lost(tmp_path: Path) -> None:
     path = tmp_path / "results.jsonl"
     good = json.dumps(record(0))
     path.write_text(good + "\n" + good[:40])
-    assert repair_tail(path) == 1
+    assert quarantine(path) == 1
     assert path.read_text() == good + "\n"
     assert (tmp_path / REJECTED_NAME).read_text() == good[:40] + "\n"
     with ResultsWriter(path) as w:  # appending after a repair yields valid JSONL
         w.append(record(1))
-    assert [r["query"] for r in read_results(path, validate=True)] == [0, 1]
+    assert [r["query"] for r in read_results(path)] == [0, 1]
     # a file whose last line lacks only its newline keeps that record
     path.write_text(good)
-    assert repair_tail(path) == 0 and path.read_text() == good + "\n"
+    assert quarantine(path) == 0 and path.read_text() == good + "\n"
 
 
-def test_read_and_merge_dedupes_by_key(tmp_path: Path) -> None:
+def test_read_and_merge_dedupes_by_identity(tmp_path: Path) -> None:
     for name, queries in (("a", [0, 1]), ("b", [1, 2])):
         with ResultsWriter(tmp_path / name / "results.jsonl") as w:
             for q in queries:
                 w.append(record(q, planner="p", cost_cm=float(10 * q + (name == "b"))))
     merged = read_results(tmp_path)
-    assert [r["query"] for r in merged] == [0, 1, 2]
-    assert merged[1]["cost_cm"] == 10.0  # the first occurrence wins
-    assert done_keys(tmp_path / "a" / "results.jsonl") == {
-        ("p", 2, 0, 0, "task", 0),
-        ("p", 2, 1, 0, "task", 0),
-    }
-    assert done_keys(tmp_path / "missing.jsonl") == set()
-    assert trial_key(record(3, run=1)) == ("p", 2, 3, 1, "task", 0)
+    assert sorted(r["query"] for r in merged) == [0, 1, 2]
+    assert next(r for r in merged if r["query"] == 1)["cost_cm"] == 11.0  # the later file wins
+    assert done_identities(tmp_path / "a" / "results.jsonl") == {trial_identity(record(q)) for q in (0, 1)}
+    assert done_identities(tmp_path / "missing.jsonl") == set()
+    # a record's stored trial_id is its identity; older records get one from their fields
+    assert record_identity({**record(3), "trial_id": "f" * 64}) == "f" * 64
+    assert record_identity(record(3)) == trial_identity(record(3)) != trial_identity(record(3, run=1))
+
+
+def test_same_query_other_params_are_different_trials(tmp_path: Path) -> None:
+    with ResultsWriter(tmp_path / "results.jsonl") as w:
+        w.append(record(0, planner_params={"step": 0.1}))
+        w.append(record(0, planner_params={"step": 0.2}))
+    assert len(read_results(tmp_path)) == 2
 
 
 def test_versions_and_host() -> None:

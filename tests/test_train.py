@@ -1,4 +1,4 @@
-"""``towerbench train``: a short SB3 run through ``train_main`` writes a model and a held-out evaluation."""
+"""``towerbench train`` (:mod:`towerbench.training.sb3`): config composition and validation, ``--help``, SB3 runs."""
 
 from __future__ import annotations
 
@@ -8,37 +8,113 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
-
-from towerbench.envs.train import compose_config, train_main  # noqa: E402
-
-from towerbench.errors import ConfigError, TowerbenchError  # noqa: E402
-from towerbench.queries import save_queries  # noqa: E402
+from towerbench.cli import main
+from towerbench.errors import ConfigError
+from towerbench.queries import load_queries, save_queries
+from towerbench.training.sb3 import compose_config, model_kwargs, train, train_main
 
 
-def _query_file(tmp_path: Path) -> str:
-    """A query file holding the frozen region-2 set (exercises the ``query_file`` path)."""
-    from towerbench.queries import load_queries
-
-    return str(save_queries(2, load_queries(2), tmp_path / "queries"))
+def _query_file(tmp_path: Path, n: int | None = None) -> str:
+    """A query file holding (the first ``n`` of) the frozen region-2 set (exercises the ``query_file`` path)."""
+    return str(save_queries(2, load_queries(2)[:n], tmp_path / "queries"))
 
 
-def test_compose_rejects_bad_overrides() -> None:
-    with pytest.raises(ConfigError):
-        compose_config(["algo=dqn"])
-    with pytest.raises(ConfigError):
-        compose_config(["no_such_key=1"])
-    with pytest.raises(TowerbenchError):
-        compose_config(["region=9"])
-    cfg = compose_config(["algo=td3", "region=1"])
-    assert cfg["algo"] == "td3" and cfg["region"]["id"] == 1 and "region1" in cfg["out"]
+@pytest.mark.parametrize("command", ["train", "train-sampler", "eval-sampler"])
+@pytest.mark.parametrize("flag", ["--help", "-h"])
+def test_help_prints_usage_and_exits_0(command: str, flag: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([command, flag]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"usage: towerbench {command} [key=value ...]")
+    assert ("+algo_kwargs.NAME=VALUE" in out) == (command == "train")
+    assert "seed" in out
+
+
+def test_compose_defaults_and_overrides() -> None:
+    cfg = compose_config(["algo=td3", "region=1", "+algo_kwargs.verbose=1", "net_arch=[64,64]"])
+    assert cfg["algo"] == "td3" and cfg["region"] == 1 and "region1" in cfg["out"]
+    assert cfg["algo_kwargs"] == {"verbose": 1} and cfg["net_arch"] == [64, 64]
+    assert compose_config(["region=region3"])["region"] == 3
+    assert compose_config([])["region"] == 2
+
+
+@pytest.mark.parametrize(
+    ("override", "match"),
+    [
+        ("algo=dqn", "unknown algo 'dqn'; choose one of sac, td3, ppo"),
+        ("env=CartPole-v1", "unknown env 'CartPole-v1'; choose one of TowerArm-v0"),
+        ("region=9", "unknown region 9; valid regions: 1"),
+        ("no_such_key=1", "unknown key 'no_such_key'; known keys: algo, env"),
+        ("algo_kwargs.verbose=1", r"add it with \+algo_kwargs.verbose=VALUE"),
+        ("total_timesteps=abc", "total_timesteps must be a positive integer, got 'abc'"),
+        ("total_timesteps=2.5", "total_timesteps must be a positive integer, got 2.5"),
+        ("seed=-1", "seed must be a non-negative integer"),
+        ("margin=nan", "margin must be a finite number >= 0"),
+        ("her=maybe", "her must be true or false, got 'maybe'"),
+        ("control_mode=torque", "unknown control_mode 'torque'"),
+        ("reward_type=shaped", "unknown reward_type 'shaped'"),
+        ("learning_rate=0", "learning_rate must be a positive number"),
+        ("gamma=1.5", r"gamma must be a number in \[0, 1\]"),
+        ("n_steps=1", "n_steps must be an integer >= 2"),
+        ("net_arch=[64,-1]", "net_arch must be a non-empty list"),
+        ("train_queries=no/such/file.json", "train_queries must be one of all, train, test or an existing query file"),
+        ("--verbose", r"unknown option\(s\) \['--verbose'\]"),
+        ("region=1,2", "invalid train config: Ambiguous value for argument 'region=1,2'"),
+    ],
+)
+def test_compose_rejects_bad_input_in_one_line(override: str, match: str) -> None:
+    with pytest.raises(ConfigError, match=match) as caught:
+        compose_config([override])
+    assert "\n" not in str(caught.value)
+
+
+def test_cli_bad_input_exits_2_with_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["train", "algo=dqn"]) == 2
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == ["towerbench: error: unknown algo 'dqn'; choose one of sac, td3, ppo"]
+
+
+def test_user_algo_kwargs_override_defaults() -> None:
+    cfg = compose_config(["algo=ppo", "n_steps=64", "learning_starts=5"])
+    kw = model_kwargs(cfg, goal_env=False)
+    assert kw == {"seed": 0, "device": "cpu", "verbose": 0, "n_steps": 64}  # learning_starts is off-policy only
+    cfg = compose_config(["algo=ppo", "+algo_kwargs.verbose=1", "+algo_kwargs.seed=3", "+algo_kwargs.ent_coef=0.01"])
+    kw = model_kwargs(cfg, goal_env=False)
+    assert kw["verbose"] == 1 and kw["seed"] == 3 and kw["ent_coef"] == 0.01
+
+
+def test_tiny_ppo_run_with_verbose(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A few hundred PPO steps through ``train_main``: ``+algo_kwargs.verbose=1`` reaches SB3, outputs written."""
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+
+    qfile = _query_file(tmp_path, n=2)
+    out = tmp_path / "run"
+    rc = train_main([
+        "algo=ppo", "total_timesteps=128", "n_steps=64", "batch_size=32", "max_episode_steps=16",
+        f"train_queries={qfile}", f"eval_queries={qfile}", "progress=false", "seed=1", f"out={out}",
+        "+algo_kwargs.verbose=1", "+algo_kwargs.n_epochs=1",
+    ])  # fmt: skip
+    assert rc == 0
+    assert "Using cpu device" in capsys.readouterr().out  # SB3 prints it only with verbose >= 1
+    ev = json.loads((out / "eval.json").read_text())
+    assert ev["algo"] == "ppo" and ev["region"] == 2 and ev["total_timesteps"] == 128
+    assert ev["n_episodes"] == len(ev["episodes"]) == 2
+    assert all(1 <= e["length"] <= 16 for e in ev["episodes"]) and np.isfinite(ev["mean_return"])
+    model = PPO.load(out / "model.zip", device="cpu")
+    assert model.observation_space.shape == (23,) and model.n_epochs == 1
+
+
+def test_unknown_algo_kwarg_is_config_error(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")
+    cfg = compose_config(["algo=ppo", "+algo_kwargs.no_such_setting=1", f"out={tmp_path / 'bad'}", "progress=false"])
+    with pytest.raises(ConfigError, match="bad settings for ppo: .*no_such_setting"):
+        train(cfg)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    ("algo", "env", "steps"), [("sac", "TowerArm-v0", 2000), ("ppo", "TowerArm-v0", 2048)]
-)
+@pytest.mark.parametrize(("algo", "env", "steps"), [("sac", "TowerArm-v0", 2000), ("ppo", "TowerArm-v0", 2048)])
 def test_train_main_writes_model_and_eval(tmp_path: Path, algo: str, env: str, steps: int) -> None:
+    pytest.importorskip("stable_baselines3")
     from stable_baselines3 import PPO, SAC
 
     qfile = _query_file(tmp_path)
@@ -46,7 +122,7 @@ def test_train_main_writes_model_and_eval(tmp_path: Path, algo: str, env: str, s
     rc = train_main([
         f"algo={algo}", f"env={env}", f"total_timesteps={steps}", f"out={out}", "max_episode_steps=50",
         f"train_queries={qfile}", f"eval_queries={qfile}", "progress=false", "seed=1",
-    ])
+    ])  # fmt: skip
     assert rc == 0
     assert (out / "model.zip").is_file() and (out / "config.yaml").is_file()
     ev = json.loads((out / "eval.json").read_text())
@@ -61,12 +137,13 @@ def test_train_main_writes_model_and_eval(tmp_path: Path, algo: str, env: str, s
 
 @pytest.mark.slow
 def test_train_goal_env_with_her(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")
     qfile = _query_file(tmp_path)
     out = tmp_path / "her"
     rc = train_main([
         "algo=sac", "env=TowerArmGoal-v0", "total_timesteps=300", f"out={out}", "max_episode_steps=50",
         f"train_queries={qfile}", f"eval_queries={qfile}", "progress=true",
-    ])
+    ])  # fmt: skip
     assert rc == 0
     ev = json.loads((out / "eval.json").read_text())
     assert ev["env"] == "TowerArmGoal-v0" and (out / "model.zip").is_file()

@@ -47,17 +47,36 @@ class ToySource:
 
     def metrics(self, problem: ToyProblem, path: np.ndarray) -> dict[str, Any]:
         length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
-        return {"cost_cm": 100 * length, "joint_length_rad": length, "smoothness": 0.0,
-                "min_manipulability": 0.5, "mean_manipulability": 0.5, "min_clearance_m": 0.01,
-                "joint_path": path.tolist(), "ee_path": path.tolist()}
+        return {
+            "cost_cm": 100 * length,
+            "joint_length_rad": length,
+            "smoothness": 0.0,
+            "min_manipulability": 0.5,
+            "mean_manipulability": 0.5,
+            "min_clearance_m": 0.01,
+            "joint_path": path.tolist(),
+            "ee_path": path.tolist(),
+        }
 
     def close(self) -> None:
         self.closed = True
 
 
 SPEC = RunSpec(
-    planner="rrt_star_connect", planner_params={}, region=1, space="task", time_limit=1.0, stop_at_first=False,
-    max_iterations=None, runs=2, seed=0, queries=None, margin=0.005, query_file=None, record=False, progress=False,
+    planner="rrt_star_connect",
+    planner_params={},
+    region=1,
+    space="task",
+    time_limit=1.0,
+    stop_at_first=False,
+    max_iterations=None,
+    runs=2,
+    seed=0,
+    queries=None,
+    margin=0.005,
+    query_file=None,
+    record=False,
+    progress=False,
 )
 
 
@@ -368,8 +387,9 @@ def test_cold_numba_cache_solves_on_the_first_trial(tmp_path: Path) -> None:
         print(json.dumps({"success": r["success"], "status": r["status"], "time_s": r["time_s"]}))
         """
     )
-    proc = subprocess.run([sys.executable, "-c", code, str(tmp_path / "out")], env=env, capture_output=True,
-                          text=True, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path / "out")], env=env, capture_output=True, text=True, timeout=600
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out["success"], out

@@ -129,11 +129,12 @@ COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
 
 
 def _summary(cmd: str) -> str:
-    """The one-line description of ``cmd`` in :data:`USAGE`."""
+    """What ``cmd`` does, from its line in :data:`USAGE`."""
     for line in USAGE.splitlines():
         name, _, text = line.strip().partition(" ")
         if name == cmd:
-            return text.strip()
+            text = text.strip()
+            return text.rpartition(": ")[2] if ": " in text else text
     return ""
 
 
@@ -144,32 +145,31 @@ def _config_file_help(cmd: str, name: str) -> str:
     return f"usage: towerbench {cmd} [key=value ...]   (Hydra overrides of conf/{name})\n\n{text}"
 
 
-def _perf_help() -> str:
-    from towerbench.bench.perf import DEFAULTS
-
-    return format_usage("perf", DEFAULTS)
-
-
-def command_help(cmd: str) -> str:
-    """The ``--help`` text of sub-command ``cmd`` (not ``run``, which Hydra answers).
+def print_help(cmd: str) -> int:
+    """Print the ``--help`` of sub-command ``cmd`` (not ``run``, which Hydra answers); returns 0.
 
     Commands that read their arguments with :func:`~towerbench.args.parse_overrides` are asked for
-    their keys (they raise :class:`~towerbench.args.HelpRequested` before doing anything); ``train``
-    shows its Hydra config and ``perf`` its defaults. A command whose optional part is missing still
-    answers, with its summary line.
+    their keys (it raises :class:`~towerbench.args.HelpRequested` before the command does anything, or
+    the command prints its own help); ``train`` shows its Hydra config and ``perf`` its defaults. A
+    command whose optional part is missing still answers, with its summary line.
     """
-    head = _summary(cmd)
+    summary = _summary(cmd)
     try:
         if cmd == "train":
-            return _config_file_help(cmd, "train.yaml")
-        if cmd == "perf":
-            return _perf_help() + f"\n{head}\n"
-        COMMANDS[cmd](["--help"])
+            text = _config_file_help(cmd, "train.yaml")
+        elif cmd == "perf":
+            from towerbench.bench.perf import DEFAULTS
+
+            text = format_usage(cmd, DEFAULTS) + f"\n{summary}\n"
+        else:
+            COMMANDS[cmd](["--help"])
+            return 0  # the command printed its own help
     except HelpRequested as req:
-        return format_usage(cmd, req.allowed) + f"\n{head}\n"
+        text = format_usage(cmd, req.allowed) + f"\n{summary}\n"
     except (TowerbenchError, ImportError, OSError) as err:
-        return f"usage: towerbench {cmd} {head}\n({err})\n"
-    return f"usage: towerbench {cmd} {head}\n"
+        text = f"usage: towerbench {cmd} [key=value ...]\n\n{summary}\n({err})\n"
+    print(text, end="")
+    return 0
 
 
 def _complete(argv: Sequence[str]) -> int:
@@ -218,8 +218,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if cmd != "run":  # Hydra configures logging for run (one handler: each line once)
         logging.basicConfig(level=logging.INFO, format="%(message)s")
         if wants_help(rest):
-            print(command_help(cmd), end="")
-            return 0
+            return print_help(cmd)
     try:
         return COMMANDS[cmd](rest)
     except HelpRequested as req:

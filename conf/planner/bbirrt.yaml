@@ -1,5 +1,5 @@
 # BBI-RRT* Connect (seed §3.5, Algorithm 1)
-# Planner class: towerbench.planners.bbirrt; parameters documented in towerbench/planners/rrt_star_connect.py
+# Planner class: towerbench.planners.bbirrt; parameters (types, ranges) documented in towerbench/planners/common/rrt_star_connect_core.py
 name: bbirrt
 params:
   iter_max: null  # iter_max (Alg. 1): cap on all iterations (the paper gives no value); null = none (refine_iterations and the run's Budget stop the search)

@@ -1,5 +1,5 @@
 # RRT* Connect (seed baseline): bidirectional RRT* Connect, uniform sampling
-# Planner class: towerbench.planners.bbirrt; parameters documented in towerbench/planners/rrt_star_connect.py
+# Planner class: towerbench.planners.bbirrt; parameters (types, ranges) documented in towerbench/planners/common/rrt_star_connect_core.py
 name: rrt_star_connect
 params:
   iter_max: null  # iter_max (Alg. 1): cap on all iterations (the paper gives no value); null = none (refine_iterations and the run's Budget stop the search)

@@ -70,10 +70,36 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
     return {"output_dir": str(out_dir), "summary": rows}
 
 
-#: ``towerbench run`` itself: Hydra's entry point around :func:`run_job` (reads ``sys.argv[1:]``).
-hydra_app = hydra.main(config_path=f"pkg://{CONFIG_MODULE}", config_name=CONFIG_NAME, version_base=VERSION_BASE)(
-    run_job
-)
+class JobFailed(BaseException):  # noqa: N818 - a carrier, raised only between a job and run_app
+    """A job's user error on its way from the job (maybe in a launcher's worker process) to :func:`run_app`.
+
+    A ``BaseException`` on purpose: Hydra records an ``Exception`` raised by a task as a failed job and,
+    when the sweep collects it, writes a line of its own ("Error executing job with overrides: …")
+    before re-raising. This one passes Hydra's job machinery, so the run (a sweep: at the failed job)
+    ends with the error alone. Across processes only the message travels.
+
+    Attributes:
+        error: The original error (``None`` after a round trip through pickle).
+    """
+
+    def __init__(self, message: str, error: TowerbenchError | None = None) -> None:
+        super().__init__(message)
+        self.error = error
+
+    def __reduce__(self) -> tuple[type[JobFailed], tuple[str]]:
+        return (JobFailed, (str(self),))
+
+
+def task(cfg: DictConfig) -> dict[str, Any]:
+    """:func:`run_job` as the Hydra task: a :class:`TowerbenchError` leaves as :class:`JobFailed`."""
+    try:
+        return run_job(cfg)
+    except TowerbenchError as err:
+        raise JobFailed(str(err), err) from err
+
+
+#: ``towerbench run`` itself: Hydra's entry point around :func:`task` (it reads ``sys.argv[1:]``).
+hydra_app = hydra.main(config_path=f"pkg://{CONFIG_MODULE}", config_name=CONFIG_NAME, version_base=VERSION_BASE)(task)
 
 
 def _first_line(text: str) -> str:
@@ -94,7 +120,12 @@ def _listed_options(msg: str) -> list[str]:
     _, sep, rest = msg.partition("Available options in")
     if not sep:
         return []
-    return [ln.strip() for ln in rest.splitlines()[1:] if ln.startswith(("\t", " ")) and ln.strip()]
+    options = []
+    for line in rest.splitlines()[1:]:
+        if not line.startswith("\t") or not line.strip():
+            break  # the list ends where the search path (not indented) begins
+        options.append(line.strip())
+    return options
 
 
 def user_error(err: BaseException) -> TowerbenchError:
@@ -184,6 +215,8 @@ def run_app(argv: Sequence[str]) -> int:
     try:
         with _hydra_call(argv):
             hydra_app()
+    except JobFailed as failed:
+        raise (failed.error if failed.error is not None else TowerbenchError(str(failed))) from None
     except TowerbenchError:
         raise
     except (HydraException, OmegaConfBaseException) as err:

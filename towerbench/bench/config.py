@@ -31,8 +31,15 @@ log = logging.getLogger(__name__)
 
 SCHEMA_NAME = "run_schema"
 SPACES = ("task", "joint")
+#: Entry-point group of problem sources (``name = module:factory``; a factory takes a RunSpec).
+PROBLEMS_GROUP = "towerbench.problems"
 #: The default problem source: a name in the ``towerbench.problems`` entry-point group (plugins add others).
 DEFAULT_PROBLEM_FACTORY = "tower"
+
+
+def problem_factories() -> list[str]:
+    """Names of the registered problem sources."""
+    return sorted(ep.name for ep in metadata.entry_points(group=PROBLEMS_GROUP))
 #: ``query_file`` value selecting the packaged named queries (the paper's Tests A and B, Region 1).
 NAMED_QUERIES = "named"
 
@@ -234,7 +241,7 @@ def validate(cfg: DictConfig | RunConfig | dict[str, Any]) -> RunSpec:
         raise ConfigError(f"planner {name!r} does not support space {space!r} (it supports {list(planner_cls.spaces)})")
     time_limit = d.get("time_limit", 5.0)
     if not _is_real(time_limit) or not time_limit > 0:  # also rejects NaN
-        raise ConfigError(f"time_limit must be a number of seconds > 0, got {time_limit!r}")
+        raise ConfigError(f"time_limit must be > 0 seconds (a number), got {time_limit!r}")
     time_limit = float(time_limit)
     max_it = d.get("max_iterations")
     if max_it is not None and (not _is_int(max_it) or max_it <= 0):
@@ -260,11 +267,11 @@ def validate(cfg: DictConfig | RunConfig | dict[str, Any]) -> RunSpec:
         raise ConfigError(f"query_file must be a path, {NAMED_QUERIES!r} or null, got {query_file!r}")
     if query_file == NAMED_QUERIES and region != 1:
         raise ConfigError(f"query_file=named holds the paper's Tests A/B, which are in region 1, not region {region}")
-    flags = {key: _bool(d, key, default) for key, default in (("execute", False), ("record", True),
-                                                                 ("resume", True), ("progress", True))}
+    flags = {
+        key: _bool(d, key, default)
+        for key, default in (("execute", False), ("record", True), ("resume", True), ("progress", True))
+    }
     factory = str(d.get("problem_factory") or DEFAULT_PROBLEM_FACTORY)
-    from towerbench.bench.problems import problem_factories
-
     if factory not in problem_factories():
         raise ConfigError(
             f"unknown problem_factory {factory!r}: registered problem sources are {', '.join(problem_factories())}"

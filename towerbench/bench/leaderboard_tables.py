@@ -355,9 +355,10 @@ def provenance_lines(records: Sequence[Record], loaded: LoadedResults, command: 
     for r in records:
         for k, v in r["versions"].items():
             versions[k].add(str(v))
-    planners = {r["planner"] for r in records}
+    n_planners = len({r["planner"] for r in records})
     lines = [
-        f"- Trials: {len(records)} ({len(planners)} planners; deduplicated by trial identity)",
+        f"- Trials: {len(records)} ({n_planners} planner{'' if n_planners == 1 else 's'}; "
+        "deduplicated by trial identity)",
         f"- Inputs: {len(loaded.files)} `{RESULTS_NAME}` files, {loaded.n_lines} lines, "
         f"{loaded.n_invalid} invalid lines skipped, {loaded.n_duplicates} duplicates dropped; "
         f"sha256 `{loaded.digest}`",

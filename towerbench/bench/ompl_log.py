@@ -41,6 +41,7 @@ _STATUS_INDEX = {
     "approximate": 5,
     "exact": 6,
     "crash": 7,
+    "no_path": 9,  # OMPL's "Infeasible"
     "dense_check_failed": 10,
 }
 

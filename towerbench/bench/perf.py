@@ -32,6 +32,7 @@ import numpy as np
 from towerbench import robot as rb
 from towerbench import tower as tw
 from towerbench.collision import FastChecker, SceneData
+from towerbench.bench.trial import run_trial, trial_seed, warm_up
 from towerbench.collision.order import bisection_order
 from towerbench.errors import ConfigError
 from towerbench.problem import DEFAULT_MAX_SWEEP, joint_sweep_radii
@@ -225,6 +226,7 @@ def section_scaling(
 def _planner_trials(
     world: World, name: str, queries: list[object], seeds: int, time_limit: float, collision: str
 ) -> dict[str, float]:
+    """Every query × seed through the trial engine (the same seeds, timing and budget as ``towerbench run``)."""
     from towerbench.planner import Budget, make_planner
     from towerbench.problem import PlanningProblem
 
@@ -232,12 +234,12 @@ def _planner_trials(
     for q in queries:
         for s in range(seeds):
             prob = PlanningProblem(world, q, "task", collision=collision)  # type: ignore[arg-type]
-            rng = np.random.default_rng([s, q.id])  # type: ignore[attr-defined]
-            # stop at the first solution for the non-anytime bound; bbirrt's own iter_max applies if set
-            res = make_planner(name).solve(prob, Budget(time_limit=time_limit), rng)
-            times.append(res.time_s)
-            ok.append(res.success)
-            if res.success:
+            _, rng = trial_seed(0, world.region.id, q.id, s)  # type: ignore[attr-defined]
+            out = run_trial(make_planner(name), prob, Budget(time_limit=time_limit), rng)
+            res = out.result
+            times.append(out.time_s)
+            ok.append(out.success)
+            if out.success and res is not None:
                 first.append(res.first_solution_time_s if res.first_solution_time_s is not None else res.time_s)
                 costs.append(100.0 * float(np.linalg.norm(np.diff(res.path, axis=0), axis=1).sum()))
     return {
@@ -297,6 +299,7 @@ def perf_main(argv: Sequence[str], out: TextIO | None = None) -> int:
     except ValueError as err:
         raise ConfigError(f"perf: bad value: {err}") from err
     rng = np.random.default_rng(seed)
+    compile_s = warm_up()  # no kernel compiles inside a timed section
     worlds = {r: World(r) for r in region_ids}
     try:
         t = time.perf_counter()
@@ -305,7 +308,8 @@ def perf_main(argv: Sequence[str], out: TextIO | None = None) -> int:
             fc.in_collision(rb.HOME_Q)
         sp = next(iter(checkers.values())).spheres
         print(f"# towerbench perf (seed {seed}); fast checker: {len(sp.radii)} spheres {sp.counts()}, "
-              f"max inflation {sp.max_inflation * 1000:.1f} mm; build+first call {time.perf_counter() - t:.2f} s",
+              f"max inflation {sp.max_inflation * 1000:.1f} mm; kernels warmed in {compile_s:.2f} s; "
+              f"build+first call {time.perf_counter() - t:.2f} s",
               file=out)
         section_check_cost(worlds, checkers, rng, n_edges, out)
         section_task_edges(worlds, rng, max(20, n_edges // 2), out)

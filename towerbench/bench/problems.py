@@ -16,12 +16,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from towerbench.bench.config import NAMED_QUERIES, RunSpec
+from towerbench.bench.config import NAMED_QUERIES, PROBLEMS_GROUP, RunSpec
 from towerbench.errors import ConfigError, PlannerLoadError
 from towerbench.problem_api import ProblemAPI
 
-#: Entry-point group of problem sources (``name = module:factory``; a factory takes a RunSpec).
-PROBLEMS_GROUP = "towerbench.problems"
 #: Record fields a source's metrics provide.
 METRIC_FIELDS = (
     "cost_cm",
@@ -116,7 +114,12 @@ class TowerProblems:
         from towerbench.problem import make_problem
 
         return make_problem(
-            self.region, self._queries[query], self.space, self.margin, world=self._get_world(), collision=self.collision
+            self.region,
+            self._queries[query],
+            self.space,
+            self.margin,
+            world=self._get_world(),
+            collision=self.collision,
         )
 
     def metrics(self, problem: ProblemAPI, path: np.ndarray) -> Any:
@@ -147,11 +150,6 @@ def tower_problems(spec: RunSpec) -> TowerProblems:
 
 
 ProblemFactory = Callable[[RunSpec], ProblemSource]
-
-
-def problem_factories() -> list[str]:
-    """Names of the registered problem sources."""
-    return sorted(ep.name for ep in metadata.entry_points(group=PROBLEMS_GROUP))
 
 
 def resolve_factory(name: str) -> ProblemFactory:

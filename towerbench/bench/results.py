@@ -209,23 +209,21 @@ def iter_records(path: str | Path) -> Iterator[dict[str, Any]]:
 def read_results(paths: str | Path | Iterable[str | Path]) -> list[dict[str, Any]]:
     """Read and merge valid trial records from files or directories (searched for ``results.jsonl``).
 
-    Records are deduplicated by trial identity (the first one seen wins), so merging overlapping sweeps
-    counts each trial once and different settings stay apart.
+    Records are deduplicated by trial identity, the last occurrence in sorted path order winning (as the
+    leaderboard does: a job rerun into a later multirun directory replaces the earlier one), so merging
+    overlapping sweeps counts each trial once and different settings stay apart.
     """
     if isinstance(paths, (str, Path)):
         paths = [paths]
     files: list[Path] = []
     for p in map(Path, paths):
         files.extend(sorted(p.rglob(RESULTS_NAME)) if p.is_dir() else [p])
-    seen: set[str] = set()
-    out: list[dict[str, Any]] = []
+    by_id: dict[str, dict[str, Any]] = {}
     for f in files:
         for rec in iter_records(f):
-            k = record_identity(rec)
-            if k not in seen:
-                seen.add(k)
-                out.append(rec)
-    return out
+            by_id.pop(record_identity(rec), None)  # re-insert: the merged order follows the winning copies
+            by_id[record_identity(rec)] = rec
+    return list(by_id.values())
 
 
 def done_identities(path: str | Path) -> set[str]:

@@ -158,16 +158,6 @@ def open_recorder(path: Path) -> Any | None:
     return Recorder(path)
 
 
-def next_recording_path(out_dir: Path) -> Path:
-    """``trials.mcap``, or the first free ``trials.<k>.mcap``: an attempt never overwrites an earlier one."""
-    path = out_dir / RECORDING_NAME
-    k = 0
-    while path.exists():
-        k += 1
-        path = out_dir / f"trials.{k}.mcap"
-    return path
-
-
 def _metric_value(metrics: Any, name: str) -> Any:
     return metrics.get(name) if isinstance(metrics, dict) else getattr(metrics, name, None)
 
@@ -265,8 +255,16 @@ class TrialRunner:
             problem = source.problem(base["query"])
         except InvalidStateError as err:
             rec.update(
-                success=False, status=err.status, error=str(err), time_s=0.0, first_solution_time_s=None,
-                collision_checks=0, motion_checks=0, iterations=0, tree_sizes=[], progress=[],
+                success=False,
+                status=err.status,
+                error=str(err),
+                time_s=0.0,
+                first_solution_time_s=None,
+                collision_checks=0,
+                motion_checks=0,
+                iterations=0,
+                tree_sizes=[],
+                progress=[],
             )
             return rec, None, None, None
         _, rng = trial_seed(s.seed, s.region, base["query"], base["run"])
@@ -325,18 +323,23 @@ class TrialRunner:
                 done = done_identities(self.results_path)
                 todo = [b for b in plan if b["trial_id"] not in done]
                 if len(todo) < len(plan):
-                    log.info("resuming %s: %d of %d trials already done", self.results_path, len(plan) - len(todo), len(plan))
+                    log.info(
+                        "resuming %s: %d of %d trials already done", self.results_path, len(plan) - len(todo), len(plan)
+                    )
                 if todo and hasattr(source, "warm_up"):
                     source.warm_up()  # compile kernels, build the world: never on a trial's clock
                 recording = None
                 if s.record and todo:
-                    recording = next_recording_path(self.out_dir)
+                    from towerbench.bench.recording import attempt_path
+
+                    recording = attempt_path(self.out_dir)
                     recorder = self.recorder_factory(recording)
                 host = host_info()
                 invalid_reported: set[int] = set()
                 scene_written = False
-                with TrialProgress(len(plan), len(plan) - len(todo), f"{s.planner} r{s.region} {s.space}",
-                                   enabled=s.progress) as bar:
+                with TrialProgress(
+                    len(plan), len(plan) - len(todo), f"{s.planner} r{s.region} {s.space}", enabled=s.progress
+                ) as bar:
                     for base in todo:
                         stop.check()
                         rec, problem, result, metrics = self.run_trial(source, cls(**params), base)
@@ -350,8 +353,12 @@ class TrialRunner:
                         q = rec["query"]
                         if rec["status"] in INVALID_STATUSES and q not in invalid_reported:
                             invalid_reported.add(q)
-                            log.warning("query %d (%s) is invalid: %s — recorded, the run goes on",
-                                        q, rec.get("query_name"), rec.get("error") or rec["status"])
+                            log.warning(
+                                "query %d (%s) is invalid: %s — recorded, the run goes on",
+                                q,
+                                rec.get("query_name"),
+                                rec.get("error") or rec["status"],
+                            )
                         if recorder is not None:
                             if not scene_written and getattr(problem, "world", None) is not None:
                                 scene_written = True  # the static tower, once per file

@@ -64,9 +64,7 @@ def format_summary(rows: Sequence[dict[str, Any]]) -> str:
         table.append(["-" if row[k] is None else f.format(row[k]) for _, k, f in cols])
     widths = [max(len(line[i]) for line in table) for i in range(len(cols))]
     lines = [
-        "  ".join(
-            c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(line, widths, strict=True))
-        )
+        "  ".join(c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(line, widths, strict=True)))
         for line in table
     ]
     lines.insert(1, "-" * len(lines[0]))

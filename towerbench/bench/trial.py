@@ -89,9 +89,7 @@ def _counter(problem: ProblemAPI, name: str) -> int:
     return int(getattr(problem, name, 0) or 0)
 
 
-def run_trial(
-    planner: Planner, problem: ProblemAPI, budget: Budget, rng: np.random.Generator
-) -> TrialOutcome:
+def run_trial(planner: Planner, problem: ProblemAPI, budget: Budget, rng: np.random.Generator) -> TrialOutcome:
     """Run one planner call and measure it.
 
     Args:
@@ -114,7 +112,11 @@ def run_trial(
         raise
     except Exception as err:  # a crashing plugin is a result, not the end of the sweep
         log.warning(
-            "planner %s crashed: %s: %s", planner.name, type(err).__name__, err, exc_info=log.isEnabledFor(logging.DEBUG)
+            "planner %s crashed: %s: %s",
+            planner.name,
+            type(err).__name__,
+            err,
+            exc_info=log.isEnabledFor(logging.DEBUG),
         )
         return TrialOutcome(
             status=Status.CRASH.value,

@@ -44,6 +44,8 @@ MAX_LINK_RADIUS = 0.07
 #: MDH frame (index into :func:`towerbench.robot.fk_frames`) that carries each arm link; the tool rides on
 #: frame 6, offset ``TOOL_LENGTH`` along z6.
 LINK_FRAME: dict[str, int] = {"link1": 1, "link2": 2, "link3": 3, "link4": 4, "link5": 5, "link6": 6, "tool": 6}
+
+
 def joint_sweep_radii() -> FloatArray:
     """Conservative ``r_i``: an upper bound on the distance of any arm point from joint axis ``i``.
 

@@ -15,7 +15,9 @@ uniform sampling) on the *held-out* queries, stopping at the first solution, wit
 
 (also ``python -m towerbench.training.sampler {train|evaluate} [key=value ...]``).
 
-Trial seeds derive from ``SeedSequence([seed, region, query id, run])``, as in ``towerbench run``.
+Trials run through the trial engine (:mod:`towerbench.bench.trial`): seeds derive from
+``SeedSequence([seed, region, query id, run])`` and kernels are compiled before the first timed trial, as in
+``towerbench run``.
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ from typing import Any
 import numpy as np
 
 from towerbench import __version__
-from towerbench.args import parse_overrides
+from towerbench.args import format_usage, parse_overrides, wants_help
+from towerbench.bench.trial import run_trial, trial_seed, warm_up
 from towerbench.errors import ConfigError, InvalidStateError
 from towerbench.planner import Budget, Planner, get_planner_class
 from towerbench.planners.learned import LearnedSamplerRRTConnect, default_model_path
@@ -69,8 +72,8 @@ EVAL_COMMAND = "towerbench eval-sampler"
 
 
 def trial_rng(seed: int, region: int, query: int, run: int) -> np.random.Generator:
-    """The random generator of one trial (the same derivation as ``towerbench run``)."""
-    return np.random.default_rng(np.random.SeedSequence([int(seed), int(region), int(query), int(run)]))
+    """The random generator of one trial: the trial engine's, as in ``towerbench run``."""
+    return trial_seed(seed, region, query, run)[1]
 
 
 def _problems(world: World, region: int, queries: Sequence[Query]) -> list[tuple[Query, Any]]:
@@ -108,6 +111,7 @@ def collect_paths(
     shoulders: dict[str, np.ndarray] = {}
     info: dict[str, Any] = {"training_queries": {}, "successes": {}, "trials": {}, "query_set_sha256": {}}
     budget = Budget(time_limit=float(time_limit), max_iterations=iterations)
+    warm_up()  # compile the kernels before the first timed reference run
     for region in regions:
         key = str(region)
         train = split_queries(load_queries(region), "train")
@@ -124,8 +128,8 @@ def collect_paths(
             for q, problem in problems:
                 shoulders[key] = 0.5 * (np.asarray(problem.lower) + np.asarray(problem.upper))
                 for run in range(int(runs)):
-                    res = planner.solve(problem, budget, trial_rng(seed, region, q.id, run))
-                    if res.success and res.path is not None:
+                    res = run_trial(planner, problem, budget, trial_rng(seed, region, q.id, run)).result
+                    if res is not None and res.success and res.path is not None:
                         ok += 1
                         paths[key].append((problem.start.copy(), problem.goal.copy(), np.asarray(res.path)))
             info["successes"][key] = ok
@@ -136,7 +140,7 @@ def collect_paths(
 
 def train_sampler(argv: Sequence[str]) -> tuple[SamplerModel, Path, float]:
     """Collect paths, fit and write the model; returns ``(model, path, seconds)``."""
-    o = parse_overrides(argv, TRAIN_DEFAULTS)
+    o = parse_overrides(argv, TRAIN_DEFAULTS, command="train-sampler", nullable=("iterations",))
     regions = [int(r) for r in o["regions"]]
     if not regions:
         raise ConfigError("regions must list at least one region")
@@ -180,40 +184,18 @@ def train_sampler(argv: Sequence[str]) -> tuple[SamplerModel, Path, float]:
     return model, out, elapsed
 
 
-def _yaml(value: Any) -> str:
-    """``value`` as it would be typed on the command line (YAML spelling: null, true, [1,2])."""
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return str(value).lower()
-    if isinstance(value, list):
-        return "[" + ",".join(_yaml(v) for v in value) + "]"
-    return str(value)
-
-
-def _usage(command: str, defaults: dict[str, Any], what: str) -> str:
-    keys = "\n".join(f"  {k}={_yaml(v)}" for k, v in defaults.items())
-    return f"usage: towerbench {command} [key=value ...]\n\n{what}\n\nkeys and defaults:\n{keys}"
-
-
-TRAIN_USAGE = _usage(
-    "train-sampler",
-    TRAIN_DEFAULTS,
+#: What the two commands do, under their generated key list in ``--help``.
+TRAIN_SUMMARY = (
     "Fit the learned planner's sampling model to reference paths on the training queries\n"
-    "(out=null: the packaged assets/models/learned_sampler.npz).",
+    "(out=null: the packaged assets/models/learned_sampler.npz; iterations=null: no iteration cap).\n"
 )
-EVAL_USAGE = _usage(
-    "eval-sampler",
-    EVAL_DEFAULTS,
-    "Compare learned with rrt_star_connect on the held-out queries and write a Markdown table.",
-)
-HELP_FLAGS = ("-h", "--help")
+EVAL_SUMMARY = "Compare learned with rrt_star_connect on the held-out queries and write a Markdown table.\n"
 
 
 def train_sampler_main(argv: Sequence[str]) -> int:
     """``towerbench train-sampler [key=value ...]`` (keys: see :data:`TRAIN_DEFAULTS`); exit status."""
-    if any(a in HELP_FLAGS for a in argv):
-        print(TRAIN_USAGE)
+    if wants_help(argv):
+        print(format_usage("train-sampler", TRAIN_DEFAULTS) + "\n" + TRAIN_SUMMARY, end="")
         return 0
     train_sampler(argv)
     return 0
@@ -222,13 +204,14 @@ def train_sampler_main(argv: Sequence[str]) -> int:
 # ------------------------------------------------------------------------------------------ evaluation
 def evaluate(argv: Sequence[str]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Held-out comparison of ``learned`` and ``rrt_star_connect``; one row per region and planner."""
-    o = parse_overrides(argv, EVAL_DEFAULTS)
+    o = parse_overrides(argv, EVAL_DEFAULTS, command="eval-sampler")
     planners: dict[str, Planner] = {
         "rrt_star_connect": get_planner_class("rrt_star_connect")(),
         "learned": LearnedSamplerRRTConnect(lam=float(o["lam"]), model=o["model"]),
     }
     budget = Budget(time_limit=float(o["time_limit"]), stop_at_first=True)
     o["iter_max"] = planners["learned"].params["iter_max"]
+    warm_up()  # compile time is never charged to a trial
     rows = []
     pooled: dict[str, list] = {name: [] for name in planners}
     for region in [int(r) for r in o["regions"]]:
@@ -240,7 +223,7 @@ def evaluate(argv: Sequence[str]) -> tuple[list[dict[str, Any]], dict[str, Any]]
                 per_query = {}
                 for q, problem in problems:
                     per_query[q.id] = [
-                        planner.solve(problem, budget, trial_rng(o["seed"], region, q.id, run))
+                        run_trial(planner, problem, budget, trial_rng(o["seed"], region, q.id, run))
                         for run in range(int(o["seeds"]))
                     ]
                     rows.append(_row(region, str(q.id), name, per_query[q.id]))
@@ -256,20 +239,21 @@ def evaluate(argv: Sequence[str]) -> tuple[list[dict[str, Any]], dict[str, Any]]
 
 
 def _row(region: int | str, query: str, planner: str, results: list, baseline: list | None = None) -> dict[str, Any]:
-    """Summary of one group of trials; a failure's first-solution time is +inf (slower than any success).
+    """Summary of one group of trials (engine outcomes); a failure's first-solution time is +inf.
 
     With ``baseline`` (the same trials, paired by seed, of ``rrt_star_connect``), ``p_time`` is the
     two-sided Wilcoxon signed-rank p-value of the paired first-solution times (failures at the budget).
     """
-    times = [float(r.first_solution_time_s) if r.success else math.inf for r in results]
-    costs = [float(r.cost) for r in results if r.success]
+    # a crash (no result) counts as a failure after its measured time, with no iterations
+    times = [float(r.result.first_solution_time_s) if r.success else math.inf for r in results]
+    costs = [float(r.result.cost) for r in results if r.success]
     n = len(results)
     p_time = math.nan
     if baseline is not None and results is not baseline and n >= 6:
         from scipy.stats import wilcoxon
 
         def capped(rs: list) -> np.ndarray:
-            return np.array([r.first_solution_time_s if r.success else r.time_s for r in rs], dtype=float)
+            return np.array([r.result.first_solution_time_s if r.success else r.time_s for r in rs], dtype=float)
 
         p_time = float(wilcoxon(capped(results), capped(baseline)).pvalue)
     return {
@@ -280,7 +264,9 @@ def _row(region: int | str, query: str, planner: str, results: list, baseline: l
         "success": sum(r.success for r in results) / n if n else math.nan,
         "median_first_s": statistics.median(times) if n else math.nan,
         "median_cost_m": statistics.median(costs) if costs else math.nan,
-        "median_iterations": float(statistics.median([r.iterations for r in results])) if n else math.nan,
+        "median_iterations": (
+            float(statistics.median([r.result.iterations if r.result else 0 for r in results])) if n else math.nan
+        ),
         "p_time": p_time,
     }
 
@@ -335,8 +321,8 @@ def write_table(rows: list[dict[str, Any]], o: dict[str, Any], argv: Sequence[st
 
 def evaluate_main(argv: Sequence[str]) -> int:
     """``evaluate [key=value ...]`` (keys: see :data:`EVAL_DEFAULTS`): run and write the table; exit status."""
-    if any(a in HELP_FLAGS for a in argv):
-        print(EVAL_USAGE)
+    if wants_help(argv):
+        print(format_usage("eval-sampler", EVAL_DEFAULTS) + "\n" + EVAL_SUMMARY, end="")
         return 0
     rows, o = evaluate(argv)
     write_table(rows, o, argv, Path(o["out"]))
