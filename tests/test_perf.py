@@ -13,7 +13,7 @@ from towerbench.errors import ConfigError
 @pytest.mark.bench
 def test_perf_tiny_prints_tables():
     out = io.StringIO()
-    rc = perf_main(["n=300", "uniform=200", "edges=5", "regions=3,2", "full=1"], out=out)
+    rc = perf_main(["n=300", "uniform=200", "edges=5", "regions=3,2", "full=true"], out=out)
     text = out.getvalue()
     print(text)
     assert rc == 0

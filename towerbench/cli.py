@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
 import sys
 from collections.abc import Callable, Sequence
 
@@ -150,17 +151,13 @@ def print_help(cmd: str) -> int:
 
     Commands that read their arguments with :func:`~towerbench.args.parse_overrides` are asked for
     their keys (it raises :class:`~towerbench.args.HelpRequested` before the command does anything, or
-    the command prints its own help); ``train`` shows its Hydra config and ``perf`` its defaults. A
+    the command prints its own help); ``train`` shows its Hydra config. A
     command whose optional part is missing still answers, with its summary line.
     """
     summary = _summary(cmd)
     try:
         if cmd == "train":
             text = _config_file_help(cmd, "train.yaml")
-        elif cmd == "perf":
-            from towerbench.bench.perf import DEFAULTS
-
-            text = format_usage(cmd, DEFAULTS) + f"\n{summary}\n"
         else:
             COMMANDS[cmd](["--help"])
             return 0  # the command printed its own help
@@ -227,9 +224,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except TowerbenchError as err:
         print(f"towerbench: error: {err}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("towerbench: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as err:  # Ctrl-C, or SIGTERM turned into a stop by the runner
+        signum = getattr(err, "signum", signal.SIGINT)
+        print(f"towerbench: interrupted by {signal.Signals(signum).name}", file=sys.stderr)
+        return 128 + int(signum)
+    except OSError as err:  # the environment, not the code: an unwritable or full output location
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"towerbench: error: {where}{err.strerror or err}", file=sys.stderr)
+        return 2
 
 
 def _swallow_exit_banner() -> None:

@@ -57,14 +57,14 @@ def run_job(cfg: DictConfig) -> dict[str, Any]:
     """
     from hydra.core.hydra_config import HydraConfig
 
-    from towerbench.bench.runner import SUMMARY_NAME, TrialRunner, format_summary, summarize
+    from towerbench.bench.runner import TrialRunner, summarize
 
     spec = validate(cfg)
     out_dir = Path(HydraConfig.get().runtime.output_dir)
-    records = TrialRunner(spec, out_dir).run()
+    runner = TrialRunner(spec, out_dir)
+    records = runner.run()
     rows = summarize(records)
-    table = format_summary(rows)
-    (out_dir / SUMMARY_NAME).write_text(table, encoding="utf-8")
+    table = runner.write_summary(records)  # atomic: a full disk keeps the previous summary
     sys.stdout.write(f"results: {out_dir}\n{table}")
     sys.stdout.flush()
     return {"output_dir": str(out_dir), "summary": rows}

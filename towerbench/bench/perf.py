@@ -1,7 +1,7 @@
 """``towerbench perf``: cost and agreement of the fast collision checker against the exact one.
 
-Usage: ``towerbench perf [n=34000] [uniform=5000] [edges=200] [regions=3,2,1] [seed=0] [full=1]
-[planners=bbirrt,rrt_star_connect,ompl_rrt_connect,...] [planner_seeds=3] [planner_time=2.0] [exact=1]``.
+Usage: ``towerbench perf [n=34000] [uniform=5000] [edges=200] [regions=3,2,1] [seed=0] [full=true]
+[planners=bbirrt,rrt_star_connect,ompl_rrt_connect,...] [planner_seeds=3] [planner_time=2.0] [exact=true]``.
 
 Tables (one section function each, so planner timings can be added alongside):
 
@@ -31,17 +31,27 @@ import numpy as np
 
 from towerbench import robot as rb
 from towerbench import tower as tw
-from towerbench.collision import FastChecker, SceneData
+from towerbench.args import parse_overrides
 from towerbench.bench.trial import run_trial, trial_seed, warm_up
+from towerbench.collision import FastChecker, SceneData
 from towerbench.collision.order import bisection_order
 from towerbench.errors import ConfigError
 from towerbench.problem import DEFAULT_MAX_SWEEP, joint_sweep_radii
 from towerbench.types import BoolArray, FloatArray
 from towerbench.world import World
 
-DEFAULTS: dict[str, str] = {"n": "34000", "uniform": "5000", "edges": "200", "regions": "3,2,1", "seed": "0",
-                            "full": "1", "planners": "bbirrt,rrt_star_connect,ompl_rrt_connect,ompl_rrt_star,"
-                            "ompl_bit_star,a_star", "planner_seeds": "3", "planner_time": "2.0", "exact": "1"}
+DEFAULTS: dict[str, object] = {
+    "n": 34000,
+    "uniform": 5000,
+    "edges": 200,
+    "regions": "3,2,1",
+    "seed": 0,
+    "full": True,
+    "planners": "bbirrt,rrt_star_connect,ompl_rrt_connect,ompl_rrt_star,ompl_bit_star,a_star",
+    "planner_seeds": 3,
+    "planner_time": 2.0,
+    "exact": True,
+}
 
 
 def uniform_configs(rng: np.random.Generator, n: int) -> FloatArray:
@@ -278,26 +288,15 @@ def section_planners(
     return rows
 
 
-def _parse(argv: Sequence[str]) -> dict[str, str]:
-    opts = dict(DEFAULTS)
-    for arg in argv:
-        key, sep, value = arg.partition("=")
-        if not sep or key not in DEFAULTS:
-            raise ConfigError(f"perf: unknown argument {arg!r}; use key=value with keys {sorted(DEFAULTS)}")
-        opts[key] = value
-    return opts
-
-
 def perf_main(argv: Sequence[str], out: TextIO | None = None) -> int:
     """Run the benchmark; returns 0, or 1 if any false-free answer was found."""
     out = sys.stdout if out is None else out
-    opts = _parse(argv)
+    opts = parse_overrides(argv, DEFAULTS, command="perf")
+    n, n_uniform, n_edges, seed = int(opts["n"]), int(opts["uniform"]), int(opts["edges"]), int(opts["seed"])
     try:
-        n, n_uniform, n_edges = int(opts["n"]), int(opts["uniform"]), int(opts["edges"])
-        region_ids = [int(r) for r in opts["regions"].split(",") if r]
-        seed = int(opts["seed"])
+        region_ids = [int(r) for r in str(opts["regions"]).split(",") if r]
     except ValueError as err:
-        raise ConfigError(f"perf: bad value: {err}") from err
+        raise ConfigError(f"perf: regions must be comma-separated region ids, got {opts['regions']!r}") from err
     rng = np.random.default_rng(seed)
     compile_s = warm_up()  # no kernel compiles inside a timed section
     worlds = {r: World(r) for r in region_ids}
@@ -316,15 +315,15 @@ def perf_main(argv: Sequence[str], out: TextIO | None = None) -> int:
         agree = section_agreement(worlds, checkers, rng, n, n_uniform, out)
         scenes = {f"region{r}": SceneData(w.primitives, w.base_pose, w.margin, w.self_margin)
                   for r, w in worlds.items()}
-        if opts["full"] != "0":
+        if opts["full"]:
             w0 = next(iter(worlds.values()))
             scenes["full tower"] = SceneData(tw.generate_tower(tw.default_tower_config()).primitives(),
                                              w0.base_pose, w0.margin, w0.self_margin)
         section_scaling(scenes, rng, out)
-        names = [p for p in opts["planners"].split(",") if p]
+        names = [p for p in str(opts["planners"]).split(",") if p]
         if names:
             section_planners(worlds, names, int(opts["planner_seeds"]), float(opts["planner_time"]),
-                             opts["exact"] != "0", out)
+                             bool(opts["exact"]), out)
     finally:
         for w in worlds.values():
             w.close()
