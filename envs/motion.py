@@ -1,140 +1,105 @@
-"""Swept-motion bounds that let the environments skip provably free stretches of a commanded motion.
+"""Step motion checks of the tower environments: the fast conservative checker, confirmed by the exact one.
 
-A step of the environment is a joint-space motion ``q0 → q1`` checked at the planners' resolution. The
-per-link clearances measured at both ends, with bounds on how far each link can move, certify a stretch
-next to each end as free, so only the middle has to be checked configuration by configuration.
+A step of an environment is a joint-space motion ``q0 → q1`` sampled at the planners' resolution
+(:meth:`towerbench.problem.PlanningProblem.edge_joints`: no arm point moves more than 2.5 mm between
+consecutive configurations). :class:`MotionChecker` finds the first configuration of that motion in
+collision under the world's exact checker (:meth:`towerbench.world.World.in_collision`, PyBullet) without
+asking PyBullet about most of them:
+
+* every configuration goes through the conservative numba checker
+  (:meth:`towerbench.collision.FastChecker.in_collision_batch`, ~1.5 µs each), whose sphere cover contains
+  the arm, so a configuration it calls free is free for the exact checker too;
+* only the configurations it flags are asked of the exact checker, in order along the motion, until one is
+  confirmed; flags the exact checker rejects (the cover's ≤ 2 mm inflation) are passed over.
+
+The verdict is therefore the exact checker's — a reported collision is a real one and no real collision is
+missed — at the fast checker's cost on the free stretches (``tests/test_env_checker.py`` compares both on
+random motions). ``mode="exact"`` asks the exact checker about every configuration (the reference).
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping
-from typing import Any
+import dataclasses
 
 import numpy as np
 
 from towerbench import robot as rb
+from towerbench.errors import ConfigError
 from towerbench.types import FloatArray
 from towerbench.world import World
 
 N_JOINTS = 6
 N_LINKS = len(rb.ARM_LINKS)
-#: Cap (m) of the self-collision distance used to certify motions free.
-SELF_DISTANCE_CAP = 0.1
+#: Ways a step's motion can be checked: ``"fast"`` (fast checker, exact confirmation) or ``"exact"`` (every
+#: configuration through PyBullet). Both give the same verdict; ``"exact"`` is the slow reference.
+COLLISION_MODES = ("fast", "exact")
 
 
-def _link_extent(name: str) -> float:
-    """Largest distance (m) of a point of link ``name``'s collision geometry from its frame origin."""
-    ext = 0.0
-    for prim in rb.LINK_GEOMETRY[name].primitives:
-        if isinstance(prim, rb.Box):
-            ext = max(ext, float(np.linalg.norm(prim.center) + np.linalg.norm(prim.half_extents)))
-        else:
-            ends = max(float(np.linalg.norm(prim.p0)), float(np.linalg.norm(prim.p1)))
-            ext = max(ext, ends + float(prim.radius))
-    return ext
+@dataclasses.dataclass(frozen=True)
+class MotionVerdict:
+    """Where a checked motion ends.
 
-
-def link_sweep_radii(slack: float = 0.01) -> FloatArray:
-    """``R[k, j]``: bound on how far any point of arm link ``k`` (``ARM_LINKS``) is from joint axis ``j``.
-
-    Link frames are the MDH frames (``tool`` at the TCP); joint ``j`` turns about the z axis of frame
-    ``j + 1``, through its origin, so the bound is the chain length from that origin to the link's frame plus
-    the link geometry's extent. Joints after a link do not move it (``R = 0``). Over a joint step ``Δq``, no
-    point of link ``k`` moves more than ``(R @ |Δq|)[k]``.
+    Attributes:
+        stop: Index of the configuration the arm ends at: the last one when the motion is free, else the
+            one before the first configuration in collision (the arm's protective stop).
+        collision: Whether a configuration of the motion is in collision (exact checker).
+        n_checks: Configurations checked (by the fast checker in ``"fast"`` mode, by PyBullet in ``"exact"``).
+        n_exact: Configurations asked of the exact (PyBullet) checker.
     """
-    seg = np.hypot(rb.MDH_A, rb.MDH_D)  # seg[m]: frame m -> frame m + 1
-    radii = np.zeros((N_LINKS, N_JOINTS))
-    for k, name in enumerate(rb.ARM_LINKS):
-        frame = min(k + 1, N_JOINTS)  # link1..link6 -> frames 1..6; tool -> frame 6 plus the tool
-        extra = rb.TOOL_LENGTH if name == "tool" else 0.0
-        for j in range(frame):
-            radii[k, j] = seg[j + 1 : frame].sum() + extra + _link_extent(name) + slack
-    return radii
+
+    stop: int
+    collision: bool
+    n_checks: int
+    n_exact: int
 
 
-def pair_sweep_radii(link_radii: FloatArray, world: World) -> FloatArray:
-    """``P[p, j]``: how far joint ``j`` moves self-collision pair ``p``'s links relative to each other.
-
-    Joints before the lower link's frame move both links rigidly (no relative motion); the others move only
-    the higher link, by at most ``link_radii`` per radian. Platform links are fixed (frame 0).
-    """
-    frame_of = {link: min(k + 1, N_JOINTS) for k, link in enumerate(world.arm_links)}
-    arm_pos = {link: k for k, link in enumerate(world.arm_links)}
-    out = np.zeros((len(world.self_pairs), N_JOINTS))
-    for p, (a, b) in enumerate(world.self_pairs):
-        fa, fb = frame_of.get(a, 0), frame_of.get(b, 0)
-        lo, hi = (a, b) if fa <= fb else (b, a)
-        if hi not in arm_pos:  # two fixed links
-            continue
-        start = frame_of.get(lo, 0)
-        out[p, start:] = link_radii[arm_pos[hi], start:]
-    return out
-
-
-def self_distances(world: World, q: FloatArray) -> FloatArray:
-    """Distance (m) of each of ``world``'s self-collision pairs at ``q``, capped at :data:`SELF_DISTANCE_CAP`."""
-    world.set_joints(q)
-    c = world.client
-    out = np.full(len(world.self_pairs), SELF_DISTANCE_CAP)
-    for k, (a, b) in enumerate(world.self_pairs):
-        pts = c.getClosestPoints(world.robot_id, world.robot_id, SELF_DISTANCE_CAP, linkIndexA=a, linkIndexB=b)
-        if pts:
-            out[k] = min(SELF_DISTANCE_CAP, min(float(p[8]) for p in pts))
-    return out
-
-
-def free_fraction(
-    state: Mapping[str, Any], link_sweep: FloatArray, pair_sweep: FloatArray, margin: float, self_margin: float
-) -> float:
-    """Fraction of the motion (from ``state``'s end) that no arm point can cover to reach a contact.
-
-    Link ``k`` moves at most ``link_sweep[k]`` over the whole motion; against the fixed tower and platform
-    that must stay below its clearance minus the margin; a self-collision pair approaches at most by
-    ``pair_sweep`` (only the joints between its two links move them relative to each other).
+class MotionChecker:
+    """The exact checker's verdict on a sampled motion, at the fast checker's cost where it is free.
 
     Args:
-        state: A measured state with ``clearances`` (per link, m) and ``self_distances`` (per pair, m).
-        link_sweep: Per-link bound on the motion's displacement (m).
-        pair_sweep: Per-pair bound on the links' relative displacement (m).
-        margin: The world's collision margin to the tower (m).
-        self_margin: The world's self-collision margin (m).
+        world: The environment's world (its margins and geometry define what a collision is).
+        mode: One of :data:`COLLISION_MODES`.
+
+    Raises:
+        ConfigError: An unknown ``mode``.
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tower = np.where(link_sweep > 0, (state["clearances"] - margin) / link_sweep, np.inf)
-        pair = np.where(pair_sweep > 0, (state["self_distances"] - self_margin) / pair_sweep, np.inf)
-    frac = np.concatenate([tower, pair])
-    return float(frac.min()) if len(frac) else math.inf
 
+    def __init__(self, world: World, mode: str = "fast") -> None:
+        if mode not in COLLISION_MODES:
+            raise ConfigError(f"unknown collision mode {mode!r}; choose one of {', '.join(COLLISION_MODES)}")
+        self.world = world
+        self.mode = mode
+        # built once per world (a ~0.2 s broadphase grid); the numba kernels come from the on-disk cache
+        self.fast = world.fast_checker() if mode == "fast" else None
 
-def unchecked_span(
-    start: Mapping[str, Any],
-    end: Mapping[str, Any],
-    dq: FloatArray,
-    n: int,
-    link_radii: FloatArray,
-    pair_radii: FloatArray,
-    margin: float,
-    self_margin: float,
-) -> tuple[int, int]:
-    """Indices ``first..last`` of the motion's ``n + 1`` configurations that the end states do not certify.
+    def in_collision(self, q: FloatArray) -> bool:
+        """Whether ``q`` is in collision for the exact checker (asked only when the fast one flags it)."""
+        if self.fast is not None and not self.fast.in_collision(q):
+            return False
+        return self.world.in_collision(q)
 
-    Configuration ``i`` lies at fraction ``i / n`` of the motion (sweeps grow linearly in joint space).
-    ``first > last`` means that nothing needs checking.
+    def check(self, qs: FloatArray) -> MotionVerdict:
+        """Check the motion through the rows of ``qs`` (``qs[0]``, the arm's current configuration, is free).
 
-    Args:
-        start: Measured state at the motion's start (free).
-        end: Measured state at its target.
-        dq: ``|target − start|`` per joint (rad).
-        n: Number of segments of the checked motion.
-        link_radii: :func:`link_sweep_radii`.
-        pair_radii: :func:`pair_sweep_radii`.
-        margin: The world's collision margin to the tower (m).
-        self_margin: The world's self-collision margin (m).
-    """
-    link_sweep, pair_sweep = link_radii @ dq, pair_radii @ dq
-    if not link_sweep.any():  # no motion: the target is the (free) start
-        return 1, 0
-    first = max(1, math.ceil(free_fraction(start, link_sweep, pair_sweep, margin, self_margin) * n))
-    last = min(n, n - math.ceil(free_fraction(end, link_sweep, pair_sweep, margin, self_margin) * n))
-    return first, last
+        Args:
+            qs: ``(n, 6)`` configurations along the motion, in order.
+
+        Returns:
+            The :class:`MotionVerdict`.
+        """
+        qs = np.ascontiguousarray(qs, dtype=np.float64)
+        last = len(qs) - 1
+        if last < 1:
+            return MotionVerdict(last, False, 0, 0)
+        if self.fast is None:
+            hits = np.flatnonzero(self.world.in_collision_batch(qs[1:]))
+            if len(hits):
+                return MotionVerdict(int(hits[0]), True, last, last)
+            return MotionVerdict(last, False, last, last)
+        flagged = np.flatnonzero(self.fast.in_collision_batch(qs[1:]))
+        n_exact = 0
+        for i in flagged:  # in order along the motion: the first confirmed flag is the first collision
+            n_exact += 1
+            if self.world.in_collision(qs[i + 1]):
+                return MotionVerdict(int(i), True, last, n_exact)
+        return MotionVerdict(last, False, last, n_exact)

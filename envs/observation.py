@@ -7,10 +7,11 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from towerbench.envs.motion import N_LINKS, self_distances
+from towerbench.envs.motion import N_LINKS
 
 from towerbench import robot as rb
 from towerbench.problem import arm_reach
+from towerbench.robot.fk_compiled import manipulability_compiled
 from towerbench.types import FloatArray
 from towerbench.world import World
 
@@ -20,8 +21,8 @@ def measure(world: World, q: FloatArray, goal: FloatArray, clearance_cap: float)
 
     Returns:
         ``q``, ``tip`` (tool-tip position, m), ``clearances`` (per arm link to the tower, m, within
-        ``± clearance_cap``), ``manipulability`` (normalized to [0, 1]), ``distance`` (tool tip to ``goal``, m)
-        and ``self_distances`` (per self-collision pair, m, capped).
+        ``± clearance_cap``, exact: PyBullet's closest points), ``manipulability`` (normalized to [0, 1]) and
+        ``distance`` (tool tip to ``goal``, m).
     """
     tip = np.asarray(world.ee_position(q), float).copy()
     clear = world.link_clearances(q, max_distance=clearance_cap)
@@ -29,9 +30,8 @@ def measure(world: World, q: FloatArray, goal: FloatArray, clearance_cap: float)
         "q": np.array(q, float),
         "tip": tip,
         "clearances": np.clip(clear, -clearance_cap, clearance_cap),
-        "manipulability": float(np.clip(rb.manipulability(q) / rb.C_MAX, 0.0, 1.0)),
+        "manipulability": float(np.clip(manipulability_compiled(q) / rb.C_MAX, 0.0, 1.0)),
         "distance": float(np.linalg.norm(tip - goal)),
-        "self_distances": self_distances(world, q),
     }
 
 

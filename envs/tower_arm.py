@@ -5,7 +5,7 @@ The environment is the benchmark's world seen by a learning agent: the same :cla
 environment instance in ``__init__`` and closed in :meth:`TowerArmEnv.close`; ``reset`` only moves the arm.
 
 The pieces live next to this module: reward terms in :mod:`towerbench.envs.rewards`, observation building in
-:mod:`towerbench.envs.observation`, swept-motion bounds in :mod:`towerbench.envs.motion` and frames in
+:mod:`towerbench.envs.observation`, the step motion check in :mod:`towerbench.envs.motion` and frames in
 :mod:`towerbench.envs.rendering`; the train/test split of the query sets is
 :func:`towerbench.queries.split_queries`.
 """
@@ -23,14 +23,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ClosedEnvironmentError, ResetNeeded
-from towerbench.envs.motion import (
-    N_JOINTS,
-    N_LINKS,
-    SELF_DISTANCE_CAP,
-    link_sweep_radii,
-    pair_sweep_radii,
-    unchecked_span,
-)
+from towerbench.envs.motion import COLLISION_MODES, N_JOINTS, N_LINKS, MotionChecker
 from towerbench.envs.observation import ObservationBounds, measure, step_info
 from towerbench.envs.rendering import FrameRenderer, check_frame_size
 from towerbench.envs.rewards import REWARD_TYPES, RewardWeights, step_reward
@@ -43,17 +36,15 @@ from towerbench.types import FloatArray
 from towerbench.world import World
 
 __all__ = [
+    "COLLISION_MODES",
     "CONTROL_MODES",
     "N_JOINTS",
     "N_LINKS",
     "RESET_OPTIONS",
     "REWARD_TYPES",
-    "SELF_DISTANCE_CAP",
     "ClosedEnvError",
     "RewardWeights",
     "TowerArmEnv",
-    "link_sweep_radii",
-    "pair_sweep_radii",
     "resolve_queries",
 ]
 
@@ -117,7 +108,10 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
     collision-checked against the tower, the platform and the arm itself with the world's checker and
     margin, at the planners' resolution: consecutive checked configurations move no arm point more than
     2.5 mm (:meth:`towerbench.problem.PlanningProblem.edge_joints` in joint space), so a motion cannot step
-    over a thin flange.
+    over a thin flange. The verdict is the exact (PyBullet) checker's; by default
+    (``collision="fast"``) the conservative numba checker screens every configuration and PyBullet only
+    confirms what it flags (:class:`towerbench.envs.motion.MotionChecker`), which gives the same verdict
+    several times faster.
 
     ## Action Space
     ``Box(-1, 1, (6,), float32)``, one value per joint, clipped to [-1, 1]:
@@ -181,6 +175,8 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
     * ``reward_type``: ``"dense"`` or ``"sparse"``; ``reward_weights``: a mapping overriding
       :class:`RewardWeights` fields (finite, ≥ 0);
     * ``margin``: collision margin to the tower (m), as in the benchmark;
+    * ``collision``: ``"fast"`` (default: fast checker, PyBullet confirms its flags) or ``"exact"`` (PyBullet
+      for every configuration; the same verdicts, slower — a reference);
     * ``queries``: ``None`` (all), ``"train"``, ``"test"``, indices, :class:`Query` objects or a query file;
     * ``dt`` (s), ``max_delta`` (rad), ``goal_tolerance`` (m), ``clearance_cap`` (m): positive and finite;
       ``terminate_on_success``, ``terminate_on_collision``;
@@ -196,7 +192,8 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Info
     A fresh dict every ``reset`` and ``step``: ``is_success``, ``collision``, ``distance`` (m), ``clearance``
     (smallest link clearance, m), ``link_clearances`` (array, m), ``manipulability`` (normalized),
-    ``query`` (pool index), ``query_id`` (the query's id), ``n_checks`` (configurations checked).
+    ``query`` (pool index), ``query_id`` (the query's id), ``n_checks`` (configurations of the step's
+    motion checked), ``n_exact_checks`` (of those, asked of PyBullet; 0 after ``reset``).
 
     ## Version History
     * v0: initial version.
@@ -212,6 +209,7 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         margin: float = 0.005,
         render_mode: str | None = None,
         queries: str | os.PathLike[str] | Sequence[int | Query] | None = None,
+        collision: str = "fast",
         dt: float = 0.05,
         max_delta: float = 0.05,
         goal_tolerance: float = 0.01,
@@ -229,6 +227,8 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ConfigError(f"unknown reward_type {reward_type!r}; choose one of {REWARD_TYPES}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError(f"unknown render_mode {render_mode!r}; choose one of {self.metadata['render_modes']}")
+        if collision not in COLLISION_MODES:
+            raise ConfigError(f"unknown collision {collision!r}; choose one of {COLLISION_MODES}")
         self.dt = _positive_finite("dt", dt)
         self.max_delta = _positive_finite("max_delta", max_delta)
         self.goal_tolerance = _positive_finite("goal_tolerance", goal_tolerance)
@@ -255,8 +255,8 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
             raise
         self._bounds = ObservationBounds.for_world(self.world, self.clearance_cap)
         self._renderer = FrameRenderer(self.world, self.width, self.height)
-        self._link_radii = link_sweep_radii()
-        self._pair_radii = pair_sweep_radii(self._link_radii, self.world)
+        self.collision = collision
+        self._checker = MotionChecker(self.world, collision)
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(N_JOINTS,), dtype=np.float32)
         self.observation_space = self._make_observation_space()
@@ -280,9 +280,11 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
     def _observation(self) -> Any:
         return self._bounds.box_observation(self._state, self._goal)
 
-    def _info(self, collision: bool, n_checks: int) -> dict[str, Any]:
+    def _info(self, collision: bool, n_checks: int, n_exact: int) -> dict[str, Any]:
         query_id = int(self._query.id) if self._query is not None else -1
-        return step_info(self._state, self.goal_tolerance, collision, n_checks, self._query_index, query_id)
+        info = step_info(self._state, self.goal_tolerance, collision, n_checks, self._query_index, query_id)
+        info["n_exact_checks"] = int(n_exact)
+        return info
 
     def _require_open(self, method: str) -> None:
         if self._closed:
@@ -306,7 +308,7 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         query = self.queries[k]
         problem = PlanningProblem(self.world, query, "joint")
         q0 = np.clip(problem.start, self._bounds.lower, self._bounds.upper)
-        if self.world.in_collision(q0):
+        if self._checker.in_collision(q0):
             raise InvalidStateError("start", "collision", f"query {query.name or query.id} starts in collision")
         self._query_index, self._query, self._problem = k, query, problem
         self._goal = np.asarray(query.goal_position, float).copy()
@@ -314,7 +316,7 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self._state = self._measure(q0)
         if self.render_mode == "human":
             self._render_human()
-        return self._observation(), self._info(False, 1)
+        return self._observation(), self._info(False, 1, 0)
 
     def _query_option(self, options: Mapping[str, Any] | None) -> int | None:
         """The pool index asked for by ``reset(options=...)`` (``None``: draw one), validated."""
@@ -361,7 +363,7 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         state = self._move(q0, target)
         self._q = state["q"]
         self._state = state
-        info = self._info(state["collision"], state["n_checks"])
+        info = self._info(state["collision"], state["n_checks"], state["n_exact"])
         reward = step_reward(self.reward_type, self.weights, d0, a, info)
         terminated = bool(
             (self.terminate_on_success and info["is_success"]) or (self.terminate_on_collision and info["collision"])
@@ -373,37 +375,17 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
     def _move(self, q0: FloatArray, target: FloatArray) -> dict[str, Any]:
         """Check the joint-space motion q0→target; return the measured state where the arm ends.
 
-        The motion is checked as the planners check an edge: configurations at most 2.5 mm of arm motion
-        apart (:meth:`PlanningProblem.edge_joints`), each with :meth:`World.in_collision`. The per-link
-        tower clearances and self-pair distances at both ends certify a stretch next to each end as free
-        (no point of the link can cover its gap: a conservative, continuous test,
-        :func:`towerbench.envs.motion.unchecked_span`), so only the rest is checked configuration by
-        configuration. A collision stops the arm at the last free configuration.
+        The motion is sampled as the planners sample an edge (configurations at most 2.5 mm of arm motion
+        apart, :meth:`PlanningProblem.edge_joints`) and checked by :class:`MotionChecker`: the exact
+        checker's verdict. A collision stops the arm at the last free configuration before it.
         """
         assert self._problem is not None
-        end = self._measure(target)
         qs = self._problem.edge_joints(q0, target, DEFAULT_MAX_SWEEP)
         assert qs is not None  # joint-space edges always exist
-        w = self.world
-        first, last = unchecked_span(
-            self._state,
-            end,
-            np.abs(target - q0),
-            len(qs) - 1,
-            self._link_radii,
-            self._pair_radii,
-            w.margin,
-            w.self_margin,
-        )
-        checks = 0
-        for i in range(first, last + 1):
-            checks += 1
-            if w.in_collision(qs[i]):
-                stop = self._measure(qs[i - 1])
-                stop.update(collision=True, n_checks=checks)
-                return stop
-        end.update(collision=False, n_checks=checks)
-        return end
+        verdict = self._checker.check(qs)
+        state = self._measure(qs[verdict.stop] if verdict.collision else target)
+        state.update(collision=verdict.collision, n_checks=verdict.n_checks, n_exact=verdict.n_exact)
+        return state
 
     # ------------------------------------------------------------------ planning
     def planning_problem(self, space: str = "task", from_current: bool = False) -> PlanningProblem:

@@ -338,7 +338,7 @@ _SIGTERM_JOB = textwrap.dedent(
     import sys
     from towerbench.bench.config import RunSpec
     from towerbench.bench.runner import TrialRunner, Terminated
-    spec = RunSpec(planner="ompl_prm_star", planner_params={}, region=1, space="task", time_limit=30.0,
+    spec = RunSpec(planner="ompl_rrt_star", planner_params={}, region=1, space="task", time_limit=30.0,
                    stop_at_first=False, max_iterations=None, runs=1, seed=0, queries=(0, 1), margin=0.005,
                    query_file=None, record=True, progress=False)
     try:
@@ -411,3 +411,48 @@ def test_atomic_write_keeps_the_old_file_when_the_write_fails(tmp_path: Path, mo
     monkeypatch.undo()
     assert target.read_text() == "old table\n"
     assert [p.name for p in tmp_path.iterdir()] == ["summary.txt"]
+
+
+# ---------------------------------------------------------------------- the console script refuses bad input
+def _towerbench(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
+    exe = Path(sys.executable).parent / "towerbench"
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    return subprocess.run([str(exe), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["output_under_a_file", "queries_not_a_list", "queries_empty", "file_for_region_3", "problem_factory_import"],
+)
+def test_cli_refuses_bad_input_with_one_line(tmp_path: Path, case: str) -> None:
+    (tmp_path / "afile").write_text("x")
+    q = tmp_path / "q.json"
+    args = ["planner=a_star", "region=1", "runs=1", "time_limit=0.5", "record=false", "progress=false",
+            f"hydra.run.dir={tmp_path / 'out'}"]
+    expect = {
+        "output_under_a_file": "afile",
+        "queries_not_a_list": "not a query set",
+        "queries_empty": "empty",
+        "file_for_region_3": "for region 3, not region 1",
+        "problem_factory_import": "unknown problem_factory",
+    }[case]
+    if case == "output_under_a_file":
+        args[-1] = f"hydra.run.dir={tmp_path / 'afile' / 'out'}"
+    elif case == "problem_factory_import":
+        args.append("problem_factory=os:system")
+    else:
+        from towerbench.queries import load_queries
+
+        doc = {
+            "queries_not_a_list": {"queries": 5},
+            "queries_empty": {"queries": []},
+            "file_for_region_3": {"format": "towerbench-queries/1", "region": 3,
+                                  "queries": [load_queries(1)[0].to_dict()]},
+        }[case]
+        q.write_text(json.dumps(doc))
+        args.append(f"query_file={q}")
+    proc = _towerbench(["run", *args], tmp_path)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    err = [ln for ln in proc.stderr.splitlines() if ln.strip() and "pybullet build time" not in ln]
+    assert "Traceback" not in proc.stderr
+    assert len(err) == 1 and err[0].startswith("towerbench: error:") and expect in err[0], proc.stderr

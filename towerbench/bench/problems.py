@@ -30,6 +30,9 @@ METRIC_FIELDS = (
     "min_clearance_m",
     "joint_path",
     "ee_path",
+    "joint_trajectory",
+    "joint_trajectory_t",
+    "joint_trajectory_timing",
 )
 #: Record fields of the simulated execution (``None`` when the trial was not executed).
 EXECUTION_FIELDS = ("executed", "execution_reason", "execution_min_manipulability", "execution_duration_s")
@@ -40,7 +43,8 @@ class ProblemSource(Protocol):
 
     Optional methods a source may add: ``query_hash(query) -> str`` (content hash that enters the trial
     identity; the query name is used otherwise), ``warm_up()`` (untimed preparation before the first trial)
-    and ``execute(problem, path) -> dict`` (the :data:`EXECUTION_FIELDS`).
+    and ``execute(problem, path) -> dict`` (the :data:`EXECUTION_FIELDS`, and the execution's
+    ``joint_trajectory_t``/``joint_trajectory_timing``, which replace the metrics' constant-speed timing).
     """
 
     region: int
@@ -128,14 +132,21 @@ class TowerProblems:
         return path_metrics(problem, path)  # type: ignore[arg-type]
 
     def execute(self, problem: ProblemAPI, path: np.ndarray) -> dict[str, Any]:
-        from towerbench.twin.execution import execute_path
+        from towerbench.metrics import TIMING_TOPPRA, joint_trajectory
+        from towerbench.twin.execution import execute_path, path_arclength, time_parameterize
 
-        ex = execute_path(self._get_world(), problem.path_joints(path))  # type: ignore[attr-defined]
+        joints = joint_trajectory(problem, path)  # type: ignore[arg-type]
+        traj = time_parameterize(joints)
+        ex = execute_path(self._get_world(), joints, trajectory=traj)
+        # each row's time: when the TOPP-RA trajectory reaches the row's normalised joint arc length
+        times = np.interp(path_arclength(joints), path_arclength(traj.q), traj.t)
         return {
             "executed": bool(ex.success),
             "execution_reason": ex.reason,
             "execution_min_manipulability": float(ex.min_manipulability),
             "execution_duration_s": float(ex.duration),
+            "joint_trajectory_t": np.maximum.accumulate(times).tolist(),
+            "joint_trajectory_timing": TIMING_TOPPRA,
         }
 
     def close(self) -> None:

@@ -43,6 +43,12 @@ TRIAL_SCHEMA: dict[str, Any] = {
         "joint_path": {"type": ["array", "null"], "items": {"type": "array", "items": {"type": "number"}}},
         "ee_path": {"type": ["array", "null"], "items": {"type": "array", "items": {"type": "number"}}},
         "progress": {"type": "array", "items": {"type": "array", "items": {"type": "number"}}},
+        # the executable dense joint path: linear interpolation between rows is the checked motion (rad)
+        "joint_trajectory": {"type": ["array", "null"], "items": {"type": "array", "items": {"type": "number"}}},
+        "joint_trajectory_t": {"type": ["array", "null"], "items": {"type": "number", "minimum": 0}},  # s
+        "joint_trajectory_timing": {"enum": ["constant_speed", "toppra", None]},
+        "memory_mb": _NUM,  # peak resident-memory increase over the planner call, MiB (OMPL's "memory")
+        "started_at": {"type": "string"},  # wall-clock start of the trial (ISO 8601, local time)
         "versions": {"type": "object"},
         "host": {"type": "object"},
         "error": {"type": ["string", "null"]},
