@@ -24,6 +24,9 @@ execute: false         # execute every successful path in simulation (TOPP-RA + 
 record: true           # MCAP recording when towerbench.bench.recording is installed
 resume: true           # skip trials already in this output dir's results.jsonl
 progress: true         # progress bar on stderr
+split: null            # tuning | test: the screened query set of that split (null: the legacy frozen set)
+tower_variant: null    # a held-out tower variant (towerbench.tower.variants), with split=test
+manipulability_threshold: 0.05  # success = executable: every dense configuration >= this fraction of C_MAX
 
 hydra:
   run:

@@ -7,6 +7,12 @@ are documented there.
 * ``bbirrt`` — BBI-RRT* Connect: BAS + multi-constraint objective + informed sampling.
 * ``bas_rrt_star_connect`` — BAS-RRT* Connect: BAS only.
 * ``rrt_star_connect`` — RRT* Connect: none of the three.
+
+Two more ablations show which ingredient buys what (issue 12): ``bbirrt_no_objective`` ("informed without
+objective": BAS + informed, nearest-neighbour selection) and ``bbirrt_no_informed`` ("objective without
+informed": BAS + objective, uniform sampling after the first solution). ``objective_cost: true`` on any of
+them reads the objective as the cost the tree minimises (choose-parent and rewiring) instead of only the
+node-selection rule.
 """
 
 from __future__ import annotations
@@ -44,3 +50,17 @@ class RRTStarConnect(RRTStarConnectCore):
         "multi_constraint": False,
         "informed": False,
     }
+
+
+class BBIRRTNoObjective(RRTStarConnectCore):
+    """Ablation "informed without objective": BBI-RRT* Connect with nearest-neighbour node selection."""
+
+    name: ClassVar[str] = "bbirrt_no_objective"
+    defaults: ClassVar[dict[str, Any]] = {**RRTStarConnectCore.defaults, "multi_constraint": False}
+
+
+class BBIRRTNoInformed(RRTStarConnectCore):
+    """Ablation "objective without informed": BBI-RRT* Connect without the informed phase."""
+
+    name: ClassVar[str] = "bbirrt_no_informed"
+    defaults: ClassVar[dict[str, Any]] = {**RRTStarConnectCore.defaults, "informed": False}

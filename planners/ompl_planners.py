@@ -27,6 +27,7 @@ from towerbench.planners.common.ompl_bridge import (
     termination,
     to_array,
 )
+from towerbench.planners.common.rrt_star_connect_core import auto_step
 
 from towerbench.planner import Deadline, Param, Planner, PlanResult, Status
 from towerbench.problem_api import ProblemAPI
@@ -35,7 +36,13 @@ from towerbench.types import FloatArray, ProgressCallback
 __all__ = ["OMPL_PLANNERS", "OMPLPlanner", "seed_ompl", "set_ompl_log_level"]
 
 # parameter specs shared by several planners (OMPL's own ranges where its setters check one)
-_RANGE = Param(float, low=0.0, doc="max extension per step; 0 = OMPL auto (0.2 x the maximum extent)")
+_RANGE = Param(
+    float,
+    low=0.0,
+    nullable=True,
+    doc="max extension per step; null = the own planners' step (5 % of the bounds' diagonal); 0 = OMPL auto "
+    "(0.2 x the maximum extent)",
+)
 _GOAL_BIAS = Param(float, low=0.0, high=1.0, doc="probability of sampling the goal")
 _FRACTION = Param(float, low=0.0, high=1.0, doc="a fraction in [0, 1]")
 _OPEN_FRACTION = Param(float, low=0.0, high=1.0, low_inclusive=False, doc="a fraction in (0, 1]")
@@ -48,21 +55,33 @@ class OMPLPlanner(Planner):
     """Base class of the OMPL plugins: subclasses set :attr:`ompl_class`, :attr:`defaults`, :attr:`setters`
     and :attr:`params_spec`.
 
-    Parameters (``defaults``) are OMPL's own defaults; ``range = 0`` means OMPL's automatic range
-    (0.2 × the space's maximum extent). A ``None`` value leaves OMPL's default untouched.
+    Parameters (``defaults``) are OMPL's own defaults, except ``range``: ``None`` (the default) is the own
+    planners' steering step, 5 % of the bounds' diagonal
+    (:func:`~towerbench.planners.common.rrt_star_connect_core.auto_step`), so every planner steers by the same
+    distance; ``range = 0`` is OMPL's automatic range (0.2 × the space's maximum extent). For the other
+    parameters a ``None`` value leaves OMPL's default untouched.
     """
 
     #: Name of the class in ``ompl.geometric``.
     ompl_class: ClassVar[str] = ""
+    #: OMPL's RNG is seeded once per process (the wheel ignores later seeds): one fresh process per trial.
+    isolate_trials: ClassVar[bool] = True
     #: towerbench parameter name → OMPL setter method.
     setters: ClassVar[dict[str, str]] = {}
     #: Planner evaluates the termination condition from a second thread (no Python condition allowed).
     threaded_ptc: ClassVar[bool] = False
 
-    def _make_ompl_planner(self, si: ob.SpaceInformation) -> Any:
+    def resolved_params(self, problem: ProblemAPI) -> dict[str, Any]:
+        """The parameters handed to OMPL: ``range = None`` becomes the own planners' step for ``problem``."""
+        params = dict(self.params)
+        if "range" in params and params["range"] is None:
+            params["range"] = auto_step(problem, None)
+        return params
+
+    def _make_ompl_planner(self, si: ob.SpaceInformation, params: dict[str, Any] | None = None) -> Any:
         # the values were validated in __init__: an AORRTC destroyed before setup() segfaults in this wheel
         planner = getattr(og, self.ompl_class)(si)
-        for key, value in self.params.items():
+        for key, value in (self.params if params is None else params).items():
             if value is not None:
                 getattr(planner, self.setters[key])(value)
         return planner
@@ -83,7 +102,8 @@ class OMPLPlanner(Planner):
         setup = setup_problem(problem, budget.stop_at_first)
         pdef, guard = setup.pdef, setup.guard
 
-        planner = self._make_ompl_planner(setup.si)
+        params = self.resolved_params(problem)
+        planner = self._make_ompl_planner(setup.si, params)
         planner.setProblemDefinition(pdef)
         planner.setup()
         monitor = Monitor(planner, pdef, deadline, guard, progress)
@@ -101,7 +121,7 @@ class OMPLPlanner(Planner):
         cost: float | None = None
         extra: dict[str, Any] = {
             "ompl_planner": self.ompl_class,
-            "ompl_params": dict(self.params),
+            "ompl_params": params,
             "ompl_status": ompl_status.asString(),
             "ompl_seed": seed,
             "ompl_seeded": seeded,
@@ -140,7 +160,7 @@ class RRTConnect(OMPLPlanner):
 
     name = "ompl_rrt_connect"
     ompl_class = "RRTConnect"
-    defaults = {"range": 0.0, "intermediate_states": False}
+    defaults = {"range": None, "intermediate_states": False}
     setters = {"range": "setRange", "intermediate_states": "setIntermediateStates"}
     params_spec = {"range": _RANGE, "intermediate_states": _FLAG}
 
@@ -150,7 +170,7 @@ class RRT(OMPLPlanner):
 
     name = "ompl_rrt"
     ompl_class = "RRT"
-    defaults = {"range": 0.0, "goal_bias": 0.05, "intermediate_states": False}
+    defaults = {"range": None, "goal_bias": 0.05, "intermediate_states": False}
     setters = {
         "range": "setRange",
         "goal_bias": "setGoalBias",
@@ -160,7 +180,7 @@ class RRT(OMPLPlanner):
 
 
 _RRTSTAR_COMMON_DEFAULTS: dict[str, Any] = {
-    "range": 0.0,
+    "range": None,
     "goal_bias": 0.05,
     "rewire_factor": 1.1,
     "use_k_nearest": True,
@@ -295,7 +315,7 @@ class AORRTC(OMPLPlanner):
 
     name = "ompl_aorrtc"
     ompl_class = "AORRTC"
-    defaults = {"range": 0.0}
+    defaults = {"range": None}
     setters = {"range": "setRange"}
     params_spec = {"range": _RANGE}
 
@@ -409,7 +429,7 @@ class KPIECE1(OMPLPlanner):
     name = "ompl_kpiece1"
     ompl_class = "KPIECE1"
     defaults = {
-        "range": 0.0,
+        "range": None,
         "goal_bias": 0.05,
         "border_fraction": 0.9,
         "failed_expansion_score_factor": 0.5,
@@ -438,7 +458,7 @@ class BKPIECE1(OMPLPlanner):
     name = "ompl_bkpiece1"
     ompl_class = "BKPIECE1"
     defaults = {
-        "range": 0.0,
+        "range": None,
         "border_fraction": 0.9,
         "failed_expansion_score_factor": 0.5,
         "min_valid_path_fraction": 0.5,
@@ -462,7 +482,7 @@ class LBKPIECE1(OMPLPlanner):
 
     name = "ompl_lbkpiece1"
     ompl_class = "LBKPIECE1"
-    defaults = {"range": 0.0, "border_fraction": 0.9, "min_valid_path_fraction": 0.5}
+    defaults = {"range": None, "border_fraction": 0.9, "min_valid_path_fraction": 0.5}
     setters = {
         "range": "setRange",
         "border_fraction": "setBorderFraction",

@@ -207,7 +207,7 @@ def test_console_script_end_to_end(tmp_path: Path, plugin_dir: Path) -> None:
             sys.executable,
             "-m",
             "ompl.ompl_benchmark_statistics",
-            str(out / "ompl_benchmark.log"),
+            *map(str, sorted((out / "ompl_benchmark").glob("*.log"))),
             "-d",
             str(db),
         ],
@@ -264,7 +264,7 @@ def test_joblib_multirun_separate_output_dirs(tmp_path: Path, plugin_dir: Path) 
     files = sorted(sweep.glob("*/results.jsonl"))
     assert [f.parent.name for f in files] == ["0_toy_line_region1", "1_toy_line_region2"]
     assert [read_jsonl(f)[0]["region"] for f in files] == [1, 2]
-    assert all((f.parent / "ompl_benchmark.log").exists() for f in files)
+    assert all(any((f.parent / "ompl_benchmark").glob("*.log")) for f in files)
 
 
 @pytest.mark.parametrize(

@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from towerbench.envs.registration import register_envs, towerbench_env_ids
-from towerbench.envs.tower_arm import TowerArmEnv, link_sweep_radii
+from towerbench.envs.tower_arm import TowerArmEnv
 
 import towerbench  # noqa: F401  (registers the envs)
 from towerbench import robot as rb
@@ -213,7 +213,8 @@ def test_collision_detected_and_arm_stops(queries: list[Query] | None) -> None:
 
 
 def test_motion_check_matches_dense_edge_checks(queries: list[Query] | None) -> None:
-    """The certified-stretch shortcut never misses a collision that a full 2.5 mm edge check finds."""
+    """The fast-then-confirm motion check agrees with a full exact 2.5 mm edge check (long motions, smoke test;
+    ``tests/test_env_checker.py`` compares 10,000 step motions)."""
     env = _make("TowerArm-v0", queries)
     rng = np.random.default_rng(5)
     try:
@@ -233,18 +234,6 @@ def test_motion_check_matches_dense_edge_checks(queries: list[Query] | None) -> 
         assert hits > 0, "no trial collided: the comparison tested nothing"
     finally:
         env.close()
-
-
-def test_link_sweep_radii_bound_real_motion() -> None:
-    """Link frame origins never move more than the per-link bound over random joint steps."""
-    radii = link_sweep_radii(slack=0.0)
-    rng = np.random.default_rng(0)
-    q = rng.uniform(rb.JOINT_LOWER, rb.JOINT_UPPER, (200, 6))
-    dq = rng.uniform(-0.2, 0.2, (200, 6))
-    f0, f1 = rb.fk_frames(q), rb.fk_frames(q + dq)
-    moved = np.linalg.norm(f1[:, 1:, :3, 3] - f0[:, 1:, :3, 3], axis=-1)  # frames 1..6 = link1..link6
-    bound = np.abs(dq) @ radii[:6].T
-    assert (moved <= bound + 1e-9).all()
 
 
 def test_goal_env_compute_reward_vectorized(queries: list[Query] | None) -> None:

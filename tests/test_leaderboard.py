@@ -126,7 +126,14 @@ def read_csv(path: Path) -> list[dict[str, str]]:
 
 
 def md_table(path: Path) -> tuple[list[str], list[list[str]]]:
-    rows = [ln for ln in path.read_text().splitlines() if ln.startswith("| ")]
+    """Header and rows of the first Markdown table in ``path`` (the main table; the matched-budget one follows)."""
+    rows: list[str] = []
+    for ln in path.read_text().splitlines():
+        if ln.startswith("|"):
+            if not ln.startswith("|---"):
+                rows.append(ln)
+        elif rows:
+            break
     split = [[c.strip() for c in ln.strip("|").split(" | ")] for ln in rows]
     return split[0], split[1:]
 
@@ -161,7 +168,7 @@ def test_load_errors(tmp_path: Path) -> None:
 def test_files_and_structure(board: tuple[Path, list[dict[str, Any]]]) -> None:
     out, _ = board
     names = {p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()}
-    expected = {"index.md", "leaderboard.csv"}
+    expected = {"index.md", "leaderboard.csv", "site/index.html", "site/site.css", "site/site.js"}
     for r in REGIONS:
         expected |= {f"region{r}.md", f"region{r}.csv"}
         expected |= {f"plots/region{r}_{k}.png" for k in ("time", "cost", "anytime", "manipulability")}
@@ -178,7 +185,7 @@ def test_files_and_structure(board: tuple[Path, list[dict[str, Any]]]) -> None:
             assert 0.0 <= float(row[col["SR (%)"]]) <= 100.0
         by = {row[col["Planner"]].strip("`"): row for row in rows}
         assert by["bbirrt"][col["Algorithm"]] == "BBI-RRT* Connect"
-        assert by["bbirrt"][col["p time vs BBI"]] == "—" == by["bbirrt"][col["p cost vs BBI"]]
+        assert by["bbirrt"][col["Time vs BBI"]] == "—" == by["bbirrt"][col["Cost vs BBI"]]
         assert by["ompl_prm_star"][col["Algorithm"]] == "PRM-DNNCC (stand-in)"
         ref = paper.PAPER_TABLES[r]["PRM-DNNCC"]
         assert by["ompl_prm_star"][col["Paper time (s) †"]] == f"{ref.time_s:.2f}"
@@ -227,22 +234,33 @@ def test_numbers_recomputed_from_records(board: tuple[Path, list[dict[str, Any]]
             }
             for k, v in want.items():
                 assert math.isclose(float(row[k]), float(v), rel_tol=1e-12), (row["planner"], k)
-            # bootstrap CI: recomputed the documented way (fresh default_rng(0), percentile)
-            idx = np.random.default_rng(0).integers(0, len(t), (N_BOOT, len(t)))
-            lo, hi = np.quantile(t[idx].mean(axis=1), [0.025, 0.975])
+            # per query, then across queries: within-query SD, query-stratified bootstrap (fresh default_rng(0))
+            t_q: dict[int, list[float]] = {}
+            c_q: dict[int, list[float]] = {}
+            for x in trials:
+                t_q.setdefault(x["query"], []).append(x["time_s"])
+                c_q.setdefault(x["query"], []).append(x["cost_cm"] if x["success"] else None)
+            within = math.sqrt(
+                sum(((np.array(v) - np.mean(v)) ** 2).sum() for v in t_q.values())
+                / sum(len(v) - 1 for v in t_q.values())
+            )
+            assert math.isclose(float(row["time_sd_within_s"]), within, rel_tol=1e-12)
+            lo, hi = stats.stratified_bootstrap_ci(t_q, np.random.default_rng(0), N_BOOT)
             assert math.isclose(float(row["time_ci_low_s"]), lo) and math.isclose(float(row["time_ci_high_s"]), hi)
             assert float(row["time_ci_low_s"]) <= t.mean() <= float(row["time_ci_high_s"])
             if row["planner"] == "bbirrt":
                 assert row["p_time_vs_reference"] == "" == row["p_cost_vs_reference"]
+                assert md[col["Time vs BBI"]] == "—"
             else:
-                p_t = sps.mannwhitneyu(t, [x["time_s"] for x in ref], alternative="two-sided").pvalue
-                p_c = sps.mannwhitneyu(c, [x["cost_cm"] for x in ref if x["success"]]).pvalue
-                assert math.isclose(float(row["p_time_vs_reference"]), p_t)
-                assert math.isclose(float(row["p_cost_vs_reference"]), p_c)
-                assert md[col["p time vs BBI"]] == format(p_t, ".3g")
+                ref_t = {q: np.median([x["time_s"] for x in ref if x["query"] == q]) for q in range(QUERIES)}
+                mine_t = {q: np.median(v) for q, v in t_q.items()}
+                p_t = sps.wilcoxon([mine_t[q] for q in range(QUERIES)], [ref_t[q] for q in range(QUERIES)]).pvalue
+                assert math.isclose(float(row["p_time_raw"]), p_t)
+                assert float(row["p_time_vs_reference"]) >= p_t  # Holm never lowers a p-value
+                assert md[col["Time vs BBI"]].endswith(f"{QUERIES} queries)")
             # the Markdown shows the same numbers, formatted
             assert md[col["Time (s)"]] == f"{t.mean():.3f}"
-            assert md[col["SD (s)"]] == f"{t.std(ddof=1):.3f}"
+            assert md[col["SD (s)"]] == f"{within:.3f}" and md[col["Overall SD (s)"]] == f"{t.std(ddof=1):.3f}"
             assert md[col["Cost (cm)"]] == f"{c.mean():.2f}"
             assert md[col["SR (%)"]] == f"{100.0 * len(ok) / len(trials):.1f}"
             assert md[col["Time 95 % CI (s)"]] == f"[{lo:.3f}, {hi:.3f}]"
@@ -373,7 +391,7 @@ def test_a_sweep_gives_one_labelled_row_per_setting(tmp_path: Path, monkeypatch:
     labels = ["bbirrt [refine_iterations=5]", "bbirrt [refine_iterations=40]", "rrt_star_connect"]
     assert [r[col["Planner"]].strip("`") for r in md_rows] == labels
     # two settings of the reference planner under the same budget: no arbitrary reference for the rank tests
-    assert md_rows[2][col["p time vs BBI"]] == "n/a" and md_rows[0][col["p time vs BBI"]] == "—"
+    assert md_rows[2][col["Time vs BBI"]].startswith("not tested") and md_rows[0][col["Time vs BBI"]] == "—"
     text = (out / "region2.md").read_text()
     assert "- Trials: 18 (2 planners; deduplicated by trial identity)" in text
     assert "0 duplicates dropped" in text
@@ -393,8 +411,12 @@ def test_reference_row_matches_the_budget(tmp_path: Path) -> None:
     assert [r["label"] for r in rows] == ["bbirrt [time_limit=1.0]", "bbirrt [time_limit=2.0]", "ompl_rrt_connect"]
     ref = [t for t in recs if t["planner"] == "bbirrt" and t["time_limit"] == 2.0]
     mine = [t for t in recs if t["planner"] == "ompl_rrt_connect"]
-    p = sps.mannwhitneyu([t["time_s"] for t in mine], [t["time_s"] for t in ref], alternative="two-sided").pvalue
-    assert rows[2]["p_time_vs_reference"] == pytest.approx(p)
+
+    def medians(trials: list[dict[str, Any]]) -> list[float]:
+        return [float(np.median([t["time_s"] for t in trials if t["query"] == q])) for q in range(3)]
+
+    p = sps.wilcoxon(medians(mine), medians(ref)).pvalue
+    assert rows[2]["p_time_raw"] == pytest.approx(p)
 
 
 def test_the_same_trial_in_two_files_counts_once(tmp_path: Path) -> None:

@@ -40,6 +40,7 @@ def record(planner: str, query: int, run: int, success: bool, status: str, **kw:
         "joint_path": [[0.0] * 6] * 3 if success else None,
         "ee_path": [[0.0, 0.0, 0.0], [0.3, 0.0, 0.0], [0.3, 0.4, 0.0]] if success else None,
         "progress": [[0.5, 0.9], [0.5, 0.85], [1.0, 0.8]] if success else [],
+        "memory_mb": 12.5,
     }
     rec.update(kw)
     return rec
@@ -86,20 +87,26 @@ def test_ompl_parser_loads_the_log(tmp_path: Path, records: list[dict]) -> None:
         assert set(cfgs) == {"bbirrt", "rrt_star_connect"} and "step = 0.05" in cfgs["bbirrt"]
         rows = con.execute(
             "SELECT p.name, r.query, r.run, r.time, r.solved, r.status, r.approximate_solution, r.cost, "
-            "r.solution_length, r.collision_checks, r.graph_states, r.min_manipulability, r.trial_seed "
+            "r.solution_length, r.collision_checks, r.graph_states, r.min_manipulability, r.trial_seed, r.memory "
             "FROM runs r JOIN plannerConfigs p ON r.plannerid = p.id ORDER BY r.id"
         ).fetchall()
-        assert rows[0] == ("bbirrt", 0, 0, 1.25, 1, 6, 0, 80.0, pytest.approx(0.7), 5000, 100, 0.03, 1000)
+        # cost in m like solution length (the record's cost_cm / 100), memory in MB
+        assert rows[0] == ("bbirrt", 0, 0, 1.25, 1, 6, 0, 0.8, pytest.approx(0.7), 5000, 100, 0.03, 1000, 12.5)
         assert rows[1][3:9] == (2.25, 0, 4, 0, None, None)  # a failure has no cost or length (NULL)
         assert [r[5] for r in rows] == [6, 4, 1, 6, 10, 5]
         assert [r[6] for r in rows] == [0, 0, 0, 0, 0, 1]
         enums = dict(con.execute("SELECT value, description FROM enums WHERE name = 'status'").fetchall())
         assert enums[6] == "Exact solution" and enums[4] == "Timeout" and enums[10] == "Dense check failed"
-        # progress: duplicate times are dropped (the table's key is (runid, time))
+        # progress: OMPL's periodic samples (every 10 ms up to the run's end) of the best cost so far
         prog = con.execute("SELECT runid, time, best_cost FROM progress ORDER BY runid, time").fetchall()
         first = con.execute("SELECT MIN(id) FROM runs").fetchone()[0]
-        assert [p[1:] for p in prog if p[0] == first] == [(0.5, 0.9), (1.0, 0.8)]
-        assert len({p[0] for p in prog}) == 2  # only the two solved runs have progress
+        mine = [p[1:] for p in prog if p[0] == first]
+        assert [t for t, _ in mine] == pytest.approx([0.01 * k for k in range(1, 126)])  # time_s = 1.25
+        assert {c for t, c in mine if t < 0.5 - 1e-9} == {None}  # no solution yet: NULL
+        assert {c for t, c in mine if 0.5 - 1e-9 < t < 1.0 - 1e-9} == {0.85}  # the better of the two at 0.5
+        assert {c for t, c in mine if t > 1.0 - 1e-9} == {0.8}
+        assert len({p[0] for p in prog}) == 6  # every run is sampled, as OMPL does
+        assert {p[2] for p in prog if p[0] == first + 1} == {None}  # the timeout never had a solution
 
 
 def test_a_sweep_gives_one_planner_per_setting(tmp_path: Path) -> None:

@@ -178,13 +178,16 @@ def test_params_defaults_are_ompls_and_unknown_raise() -> None:
     keep = []  # planners stay alive until the end of the test
     for cls in op.OMPL_PLANNERS.values():
         if cls is op.AORRTC:  # the wheel segfaults destroying an AORRTC that never ran setup()
-            assert cls.defaults == {"range": 0.0}
+            assert cls.defaults == {"range": None}
             continue
         ompl_planner = getattr(op.og, cls.ompl_class)(si)
         for key, setter in cls.setters.items():
             if key == "max_nearest_neighbors":  # PRM applies its k = 10 only in setup()
                 continue
             keep.append(ompl_planner)
+            if key == "range":  # ours by default (None = the own planners' step), not OMPL's
+                assert cls.defaults[key] is None, cls.__name__
+                continue
             got = getattr(ompl_planner, "get" + setter[3:])()
             assert got == pytest.approx(cls.defaults[key]), (cls.__name__, key)
         assert set(cls.setters) == set(cls.defaults)
@@ -196,6 +199,12 @@ def test_params_defaults_are_ompls_and_unknown_raise() -> None:
     assert fast.success and fast.extra["ompl_params"]["range"] == 0.05
     steps = np.linalg.norm(np.diff(np.asarray(fast.path), axis=0), axis=1)
     assert steps.max() <= 0.05 + 1e-9
+    # the default range is the own planners' step: 5 % of the bounds' diagonal
+    toy = ToyProblem.wall(3)
+    same = make_planner("ompl_rrt_connect").solve(toy, Budget(1.0, None, True), 0)
+    want = 0.05 * float(np.linalg.norm(np.asarray(toy.upper) - np.asarray(toy.lower)))
+    assert same.extra["ompl_params"]["range"] == pytest.approx(want)
+    assert np.linalg.norm(np.diff(np.asarray(same.path), axis=0), axis=1).max() <= want + 1e-9
 
 
 def test_threaded_prm_rejects_iteration_only_budget() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime as dt
 import json
 import os
 import shutil
@@ -136,7 +137,10 @@ def schemas_of(path: Path) -> dict[str, dict[str, Any]]:
 
 
 def expected_counts(n_joint_states: int, trials: int = 3) -> Counter:
-    c = Counter({rec.TOPIC_TOWER: 1, rec.TOPIC_TF: 1, rec.TOPIC_JOINTS: n_joint_states})
+    """Messages of a file whose scene has a base pose: the robot samples are ``/tf`` and joint states alike
+    (one ``/tf`` more: the scene's static frames)."""
+    c = Counter({rec.TOPIC_TOWER: 1, rec.TOPIC_ROBOT: 1, rec.TOPIC_TF: 1 + n_joint_states})
+    c[rec.TOPIC_JOINTS] = n_joint_states
     for t in (rec.TOPIC_TREES, rec.TOPIC_PROBES, rec.TOPIC_ELLIPSOID, rec.TOPIC_PATH, rec.TOPIC_SUMMARY):
         c[t] = trials
     return c
@@ -147,7 +151,7 @@ def test_round_trip_counts_schemas_and_geometry(tmp_path: Path) -> None:
     with rec.Recorder(path) as r:
         data = write_three(r, np.random.default_rng(0))
     msgs = list(rec.read_messages(path))
-    assert Counter(m[0] for m in msgs) == expected_counts(5 + 0 + 4)
+    assert Counter(m[0] for m in msgs) == expected_counts((5 + 1) + 0 + (4 + 1))
     schemas = schemas_of(path)
     assert set(schemas) == set(rec.SCHEMAS)
     for name, s in schemas.items():
@@ -165,19 +169,27 @@ def test_round_trip_counts_schemas_and_geometry(tmp_path: Path) -> None:
     assert tower["cubes"][1]["size"] == pytest.approx({"x": 0.8, "y": 0.04, "z": 0.006})
     assert tower["cubes"][1]["pose"]["orientation"]["y"] == pytest.approx(0.3826834)
     assert tower["cylinders"][0]["size"] == pytest.approx({"x": 0.016, "y": 0.016, "z": 0.03})
-    tf = by[rec.TOPIC_TF][0][1]
+    tf = by[rec.TOPIC_TF][0][1]["transforms"][0]  # the scene's static frames: world -> base_link here
+    assert (tf["parent_frame_id"], tf["child_frame_id"]) == (rec.WORLD_FRAME, rec.BASE_FRAME)
     q = [tf["rotation"][k] for k in "xyzw"]
     assert np.allclose(Rotation.from_quat(q).as_matrix(), base_pose()[:3, :3])
     assert [tf["translation"][k] for k in "xyz"] == pytest.approx([0.3, -0.2, 1.1])
 
-    # trial slots on the synthetic timeline
+    # no started_at: the first trial at the documented epoch, each next one after the previous one's playback
     summaries = by[rec.TOPIC_SUMMARY]
-    assert [t for t, _ in summaries] == [(k + 1) * rec.TRIAL_PERIOD_NS for k in range(3)]
+    starts = [t for t, _ in summaries]
+    assert starts[0] == rec.EPOCH_NS and by[rec.TOPIC_TOWER][0][0] == rec.EPOCH_NS
+    for k in range(2):
+        last = max(t for t, _ in by[rec.TOPIC_JOINTS] if t < starts[k + 1])
+        assert starts[k + 1] >= last + rec.HOLD_NS
     assert [s["trial"] for _, s in summaries] == [0, 1, 2]
     assert summaries[0][1]["metrics"]["min_clearance_m"] is None
     assert summaries[1][1]["status"] == "timeout" and summaries[1][1]["success"] is False
-    for t, _ in by[rec.TOPIC_JOINTS]:
-        assert rec.TRIAL_PERIOD_NS <= t < 4 * rec.TRIAL_PERIOD_NS
+    # the first trial's robot: the start during planning (0.42 s), then the waypoints at constant speed
+    js_times = [t for t, _ in by[rec.TOPIC_JOINTS] if t < starts[1]]
+    play = summaries[0][1]["playback_start"]
+    assert js_times[:2] == [starts[0], starts[0] + 420_000_000] == [starts[0], play["sec"] * 10**9 + play["nsec"]]
+    assert summaries[0][1]["trajectory_timing"] == "constant_speed"
 
     # trees: one LINE_LIST per tree, segment i = (parent, child) of every non-root node
     trees0 = by[rec.TOPIC_TREES][0][1]["entities"][0]["lines"]
@@ -236,7 +248,7 @@ def test_crashed_file_is_recoverable(tmp_path: Path) -> None:
     for f in (crashed, torn):
         msgs = list(rec.read_messages(f, recover=True))
         counts = Counter(m[0] for m in msgs)
-        assert counts == expected_counts(10, trials=2)
+        assert counts == expected_counts(12, trials=2)
         assert [p["trial"] for t, _, _, p in msgs if t == rec.TOPIC_SUMMARY] == [0, 1]
     # the finished file holds the same messages
     assert len(list(rec.read_messages(path))) == len(list(rec.read_messages(crashed, recover=True)))
@@ -297,7 +309,7 @@ def test_runner_style_call_with_path_metrics_and_record_meta(tmp_path: Path) -> 
     summary = next(p for t, _, _, p in msgs if t == rec.TOPIC_SUMMARY)
     assert summary["metrics"]["cost_cm"] == 12.5 and "joint_path" not in summary["metrics"]
     assert "joint_path" not in summary["meta"] and summary["meta"]["planner"] == "bbirrt"
-    assert sum(t == rec.TOPIC_JOINTS for t, *_ in msgs) == len(met["joint_path"])
+    assert sum(t == rec.TOPIC_JOINTS for t, *_ in msgs) == len(met["joint_path"]) + 1  # + the start, held
 
 
 # --------------------------------------------------------------------------- resume and interruption
@@ -342,10 +354,10 @@ def test_sigterm_mid_trial_then_close_leaves_a_finished_file_without_the_half_tr
         signal.signal(signal.SIGTERM, previous)
     with open(path, "rb") as f:  # the seeking reader needs the summary and footer that close() wrote
         summary = make_reader(f).get_summary()
-    assert summary is not None and summary.statistics.message_count == sum(expected_counts(5, trials=1).values())
+    assert summary is not None and summary.statistics.message_count == sum(expected_counts(6, trials=1).values())
     msgs = list(rec.read_messages(path))
     assert [p["trial"] for t, _, _, p in msgs if t == rec.TOPIC_SUMMARY] == [0]
-    assert max(ns for _, _, ns, _ in msgs) < 2 * rec.TRIAL_PERIOD_NS  # nothing in the interrupted trial's slot
+    assert sum(m[0] == rec.TOPIC_TREES for m in msgs) == 1  # the interrupted trial's trees were never written
 
 
 def test_a_recording_is_never_overwritten(tmp_path: Path) -> None:
@@ -380,3 +392,80 @@ def test_one_file_per_attempt_keeps_every_attempts_trials(tmp_path: Path) -> Non
     (run_dir / "trials.1.mcap").unlink()
     assert [f.name for f in rec.recording_files(run_dir)] == ["trials.mcap", "trials.2.mcap", "trials.10.mcap"]
     assert rec.attempt_path(run_dir).name == "trials.11.mcap"
+
+
+# --------------------------------------------------------------------------- the robot on a real timeline
+def test_trials_start_at_their_wall_clock_start_and_never_overlap(tmp_path: Path) -> None:
+    path = tmp_path / "t.mcap"
+    q = np.linspace(0.0, 1.0, 30)[:, None] * np.ones(6)  # 1 rad per joint: 1 s at half joint 1's 2 rad/s
+    when = ["2026-12-15T20:30:00.000+00:00", "2026-12-15T20:30:00.500+00:00", "2026-12-15T20:31:00.000+00:00"]
+    with rec.Recorder(path) as r:
+        r.scene(primitives(), base_pose())
+        for k, started in enumerate(when):
+            res = PlanResult(True, Status.EXACT, path=np.zeros((2, 3)), time_s=0.25)
+            r.trial({**META, "run": k, "started_at": started}, None, res, {"joint_trajectory": q.tolist()})
+    msgs = list(rec.read_messages(path))
+    starts = [ns for t, _, ns, _ in msgs if t == rec.TOPIC_SUMMARY]
+    real = [round(dt.datetime.fromisoformat(w).timestamp() * 1e9) for w in when]
+    assert starts[0] == real[0] and starts[2] == real[2]  # real times
+    first_end = max(ns for t, _, ns, _ in msgs if t == rec.TOPIC_JOINTS and ns < starts[1])
+    assert starts[1] == first_end + rec.HOLD_NS > real[1]  # pushed behind the first trial's playback
+    assert min(ns for _, _, ns, _ in msgs) == real[0]  # the scene rides with the first trial: no 1970, no gap
+    # playback at most PLAYBACK_HZ, always including the last row
+    play = [ns for t, _, ns, _ in msgs if t == rec.TOPIC_JOINTS and real[2] + 250_000_000 <= ns]
+    assert np.diff(play).min() >= 1e9 / rec.PLAYBACK_HZ * 0.99
+    last = next(p for t, _, ns, p in reversed(msgs) if t == rec.TOPIC_JOINTS)
+    assert last["position"] == pytest.approx(q[-1])
+
+
+def test_recorded_frames_compose_to_the_tool_tip_and_the_robot_is_drawn_in_them(tmp_path: Path) -> None:
+    from towerbench import robot as rb
+    from towerbench.robot.geometry import LINK_NAMES
+    from towerbench.robot.mdh import UPPER_ARM
+
+    rng = np.random.default_rng(7)
+    q = rng.uniform(-1.5, 1.5, (3, 6))
+    path = tmp_path / "f.mcap"
+    with rec.Recorder(path) as r:
+        r.scene(primitives(), base_pose())
+        r.trial(META, None, PlanResult(True, Status.EXACT, path=np.zeros((2, 3)), time_s=0.1), {"joint_path": q})
+    msgs = list(rec.read_messages(path))
+    frames: dict[str, tuple[str, np.ndarray]] = {}
+    tips = []
+    for topic, _, _, payload in msgs:
+        if topic != rec.TOPIC_TF:
+            continue
+        for tf in payload["transforms"]:
+            t = np.eye(4)
+            t[:3, :3] = Rotation.from_quat([tf["rotation"][k] for k in "xyzw"]).as_matrix()
+            t[:3, 3] = [tf["translation"][k] for k in "xyz"]
+            frames[tf["child_frame_id"]] = (tf["parent_frame_id"], t)
+        if "tool" in frames:
+            pose, child = np.eye(4), "tool"
+            while child != rec.WORLD_FRAME:
+                parent, t = frames[child]
+                pose, child = t @ pose, parent
+            tips.append(pose)
+    want = [base_pose() @ rb.fk(x) for x in (q[0], q[0], q[1], q[2])]  # the start held while planning
+    assert np.allclose(tips, want, atol=1e-9)
+    robot = next(p for t, _, _, p in msgs if t == rec.TOPIC_ROBOT)["entities"]
+    assert {e["frame_id"] for e in robot} == {n for n in LINK_NAMES if n != "mount"}
+    assert all(e["frame_locked"] for e in robot)
+    link2 = next(e for e in robot if e["frame_id"] == "link2")
+    assert len(link2["cylinders"]) == 1 and len(link2["spheres"]) == 2  # a capsule: cylinder + round ends
+    assert link2["cylinders"][0]["size"]["z"] == pytest.approx(UPPER_ARM)
+
+
+def test_foxglove_layout_opens_the_3d_panel_on_the_recorded_topics() -> None:
+    layout = json.loads((Path(__file__).parents[1] / "docs" / "foxglove_layout.json").read_text())
+    panels = layout["configById"]
+
+    def leaves(node: Any) -> list[str]:
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert set(leaves(layout["layout"])) == set(panels)
+    three_d = next(cfg for pid, cfg in panels.items() if pid.startswith("3D!"))
+    scene = {rec.TOPIC_TOWER, rec.TOPIC_ROBOT, rec.TOPIC_TREES, rec.TOPIC_PROBES, rec.TOPIC_ELLIPSOID, rec.TOPIC_PATH}
+    assert {t for t, v in three_d["topics"].items() if v["visible"]} == scene
+    assert scene <= {t for t, s in rec.TOPIC_SCHEMAS.items() if s == "foxglove.SceneUpdate"}
+    assert three_d["followTf"] == rec.BASE_FRAME

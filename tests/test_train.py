@@ -57,6 +57,10 @@ def test_compose_defaults_and_overrides() -> None:
         ("n_steps=1", "n_steps must be an integer >= 2"),
         ("net_arch=[64,-1]", "net_arch must be a non-empty list"),
         ("train_queries=no/such/file.json", "train_queries must be one of all, train, test or an existing query file"),
+        ("n_envs=0", "n_envs must be a positive integer, got 0"),
+        ("vec_env=ray", "unknown vec_env 'ray'; choose one of auto, subproc, dummy"),
+        ("eval_freq=-1", r"eval_freq must be a non-negative integer \(0: off\)"),
+        ("collision=approx", "unknown collision 'approx'; choose one of fast, exact"),
         ("--verbose", r"unknown option\(s\) \['--verbose'\]"),
         ("region=1,2", "invalid train config: Ambiguous value for argument 'region=1,2'"),
     ],
@@ -102,6 +106,52 @@ def test_tiny_ppo_run_with_verbose(tmp_path: Path, capsys: pytest.CaptureFixture
     assert all(1 <= e["length"] <= 16 for e in ev["episodes"]) and np.isfinite(ev["mean_return"])
     model = PPO.load(out / "model.zip", device="cpu")
     assert model.observation_space.shape == (23,) and model.n_epochs == 1
+
+
+def test_vectorized_ppo_writes_logs_eval_and_loadable_checkpoint(tmp_path: Path) -> None:
+    """PPO on two subprocess envs for a few thousand steps: SB3 logs, Monitor files, evaluations.npz, checkpoints."""
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from towerbench.training import sb3
+
+    qfile = _query_file(tmp_path, n=3)
+    out = tmp_path / "vec"
+    cfg = compose_config([
+        "algo=ppo", "n_envs=2", "total_timesteps=2048", "n_steps=256", "batch_size=128", "max_episode_steps=32",
+        f"train_queries={qfile}", f"eval_queries={qfile}", "eval_freq=1024", "checkpoint_freq=1024",
+        "progress=false", "seed=2", f"out={out}", "+algo_kwargs.n_epochs=1",
+    ])  # fmt: skip
+    assert sb3._vec_env_class(cfg) is SubprocVecEnv
+    ev = train(cfg)
+    assert ev["n_envs"] == 2 and ev["timesteps_done"] == 2048 and "csv" in ev["log_formats"]
+    header = (out / "progress.csv").read_text().splitlines()[0].split(",")
+    assert {"time/total_timesteps", "rollout/ep_rew_mean", "eval/mean_reward"} <= set(header)
+    assert sorted(p.name for p in (out / "monitor").iterdir()) == ["0.monitor.csv", "1.monitor.csv"]
+    evals = np.load(out / "evaluations.npz")
+    np.testing.assert_array_equal(evals["timesteps"], [1024, 2048])
+    assert evals["results"].shape == evals["successes"].shape == (2, 3)  # one episode per held-out query
+    ckpts = sorted((out / "checkpoints").glob("model_*_steps.zip"))
+    assert [c.name for c in ckpts] == ["model_1024_steps.zip", "model_2048_steps.zip"]
+    model = PPO.load(ckpts[0], device="cpu")
+    assert model.observation_space.shape == (23,) and model.n_steps == 256
+    assert (out / "best_model.zip").is_file() and (out / "eval.json").is_file()
+
+
+def test_eval_env_cycles_through_every_held_out_query() -> None:
+    """Consecutive option-less resets of the eval env walk the pool in order (each query once per evaluation)."""
+    import gymnasium as gym
+
+    from towerbench.training.sb3 import _query_cycle
+
+    env = _query_cycle(gym.make("TowerArm-v0", queries=[0, 1, 2]))
+    try:
+        seen = [env.reset(seed=0)[1]["query"] for _ in range(5)]
+        assert seen == [0, 1, 2, 0, 1]
+        assert env.reset(options={"query": 2})[1]["query"] == 2  # an explicit query is kept
+    finally:
+        env.close()
 
 
 def test_unknown_algo_kwarg_is_config_error(tmp_path: Path) -> None:

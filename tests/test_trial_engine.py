@@ -226,7 +226,7 @@ def test_full_disk_keeps_finished_trials_summary_and_log(tmp_path: Path, monkeyp
     runner = TrialRunner(SPEC, tmp_path, problem_factory=ToySource)
     runner.write_summary(runner.run())
     summary = (tmp_path / SUMMARY_NAME).read_text()
-    log = (tmp_path / "ompl_benchmark.log").read_text()
+    log = [f.read_text() for f in sorted((tmp_path / "ompl_benchmark").glob("*.log"))]
     calls = {"n": 0}
     real_append = res.ResultsWriter.append
 
@@ -241,7 +241,7 @@ def test_full_disk_keeps_finished_trials_summary_and_log(tmp_path: Path, monkeyp
         run(dataclasses.replace(SPEC, time_limit=0.5), tmp_path)
     assert len(lines(tmp_path / res.RESULTS_NAME)) == 5  # 4 old + the one that fit
     assert (tmp_path / SUMMARY_NAME).read_text() == summary
-    assert (tmp_path / "ompl_benchmark.log").read_text() == log
+    assert [f.read_text() for f in sorted((tmp_path / "ompl_benchmark").glob("*.log"))] == log
 
 
 # ---------------------------------------------------------------------- the engine itself

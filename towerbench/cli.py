@@ -35,7 +35,7 @@ commands:
   export        region=<N> out=<DIR> [climb=<m>] [margin=<m>]: tower/robot URDF + scene.json
   show          region=<N> [query=<k>] [out=<file.png>]: render the region with the robot at start and goal
   leaderboard   results=<DIR> [out=<DIR>]: aggregate results.jsonl files into tables and plots
-  gen-queries   region=<N> [n=<count>] [seed=<s>]: regenerate a frozen query set (maintainers)
+  gen-queries   region=<N> [space=task|joint] [variant=<v>] [n=<per split>]: screened query sets (maintainers)
   train         algo=<sac|td3|ppo> region=<N> [out=<DIR>]: SB3 training on TowerArm-v0 (needs the [rl] extra)
   train-sampler out=<file.npz> [seed=..]: refit the learned sampler on the training queries (CPU, minutes)
   eval-sampler  [seeds=10]: learned vs uniform sampling on held-out queries -> leaderboard/learned_sampler.md
@@ -48,7 +48,7 @@ commands:
 #: The keys (and defaults) of the sub-commands implemented here.
 EXPORT_ARGS = {"region": 2, "out": REQUIRED, "climb": None, "margin": 0.005}
 SHOW_ARGS = {"region": 2, "query": 0, "out": None, "width": 640, "height": 480}
-GEN_QUERIES_ARGS = {"region": REQUIRED, "n": 24, "seed": 0}
+GEN_QUERIES_ARGS = {"region": REQUIRED, "n": 12, "seed": 0, "space": "task", "variant": None, "out": None}
 PLANNERS_ARGS: dict[str, object] = {}
 
 
@@ -75,8 +75,10 @@ def _cmd_gen_queries(args: Sequence[str]) -> int:
     from towerbench.query_gen import generate_and_save
 
     o = parse_overrides(args, GEN_QUERIES_ARGS, command="gen-queries")
-    path = generate_and_save(int(o["region"]), n=int(o["n"]), seed=int(o["seed"]))
-    print(f"wrote {path}")
+    paths = generate_and_save(
+        int(o["region"]), n=int(o["n"]), seed=int(o["seed"]), directory=o["out"], space=o["space"], variant=o["variant"]
+    )
+    print("wrote " + ", ".join(map(str, paths)))
     return 0
 
 

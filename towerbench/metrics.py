@@ -90,12 +90,14 @@ def constant_speed_times(joints: FloatArray, fraction: float = CONSTANT_SPEED_FR
 
     Each step takes the time the slowest joint needs at ``fraction`` of its velocity limit
     (``max_i |Δq_i| / (fraction · VELOCITY_LIMITS_i)``); accelerations are not bounded (a visualisation and
-    replay timing, not a dynamic one — execution uses TOPP-RA).
+    replay timing, not a dynamic one — execution uses TOPP-RA). A path of another dimension than the arm's
+    (a plugin's toy problem) is timed at 1 rad/s per joint.
     """
     joints = np.atleast_2d(np.asarray(joints, float))
     if len(joints) < 2:
         return np.zeros(len(joints))
-    dt = (np.abs(np.diff(joints, axis=0)) / (fraction * rb.VELOCITY_LIMITS)).max(axis=1)
+    limits = rb.VELOCITY_LIMITS if joints.shape[1] == len(rb.VELOCITY_LIMITS) else np.ones(joints.shape[1])
+    dt = (np.abs(np.diff(joints, axis=0)) / (fraction * limits)).max(axis=1)
     return np.r_[0.0, np.cumsum(dt)]
 
 

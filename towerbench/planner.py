@@ -355,6 +355,9 @@ class Planner:
     #: Which spaces the planner supports.
     spaces: ClassVar[tuple[str, ...]] = ("task", "joint")
     name: ClassVar[str] = "planner"
+    #: The planner keeps process-global random state that a trial seed cannot reset (OMPL's RNG): the trial
+    #: engine then runs each of its trials in a fresh process forked before any such state exists.
+    isolate_trials: ClassVar[bool] = False
 
     def __init__(self, **params: Any) -> None:
         self.params: dict[str, Any] = validate_params(type(self), params)

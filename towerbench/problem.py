@@ -19,6 +19,7 @@ tighter configuration-dependent bound of :mod:`towerbench.robot.sweep` holds for
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -44,8 +45,49 @@ COLLISION_BACKENDS = ("fast", "exact")
 DEFAULT_MAX_SWEEP = 0.0025
 #: How far (m) a query's joint vector may put the tool from the query's position (frozen sets: < 1e-9 m).
 JOINT_POSITION_TOL = 1e-3
+#: Default execution threshold: a dense configuration below this fraction of ``C_MAX`` is singular (the
+#: threshold of the simulated execution, :data:`towerbench.twin.execution.SINGULAR_FRACTION`).
+MANIPULABILITY_THRESHOLD = 0.05
+#: ``Executability.reason`` values, in the order they are looked for at each dense configuration.
+EXECUTION_FAILURES = ("discontinuous", "collision", "singular", "branch_flip")
 
-__all__ = ["MAX_LINK_RADIUS", "PlanningProblem", "arm_reach", "joint_sweep_radii", "make_problem"]
+__all__ = [
+    "EXECUTION_FAILURES",
+    "MANIPULABILITY_THRESHOLD",
+    "MAX_LINK_RADIUS",
+    "Executability",
+    "PlanningProblem",
+    "arm_reach",
+    "joint_sweep_radii",
+    "make_problem",
+]
+
+
+@dataclass(frozen=True)
+class Executability:
+    """Whether a geometric path can be executed: the verdict of :meth:`PlanningProblem.executability`.
+
+    Attributes:
+        executable: Every dense configuration is collision-free (exact checker), at or above the
+            manipulability threshold, and on the start's IK branch.
+        reason: ``None`` when executable, else the first failure along the motion, one of
+            :data:`EXECUTION_FAILURES`: ``discontinuous`` (a task-space segment has no continuous IK at the
+            resolution), ``collision``, ``singular`` (manipulability below the threshold) or ``branch_flip``
+            (the IK branch changes between consecutive dense configurations: the motion crossed a singular
+            set between them).
+        index: Row of the dense path where the failure is (``-1`` when executable; the segment index for
+            ``discontinuous``).
+        min_manipulability: Smallest Yoshikawa manipulability over the dense path (NaN if there is none).
+        threshold: The absolute manipulability threshold that was applied.
+        n_dense: Number of dense configurations checked.
+    """
+
+    executable: bool
+    reason: str | None
+    index: int
+    min_manipulability: float
+    threshold: float
+    n_dense: int
 
 
 def arm_reach() -> float:
@@ -349,6 +391,53 @@ class PlanningProblem:
                 raise InvalidStateError("path", "unreachable", f"segment {i} has no continuous IK")
             out.append(qs[1:])
         return np.concatenate(out)
+
+    def executability(
+        self, path: FloatArray, threshold: float = MANIPULABILITY_THRESHOLD, check_collision: bool = True
+    ) -> Executability:
+        """Check that a planning-space path is executable along its dense motion, not only at its waypoints.
+
+        The dense motion is :meth:`path_joints` at the problem's resolution (``max_sweep``): the IK samples
+        of each straight tool segment in task space, each joint segment subdivided so that no arm point
+        moves more than ``max_sweep`` per step in joint space. Every dense configuration must be free under
+        the exact checker, have manipulability ``>= threshold · C_MAX``, and stay on the IK branch of the
+        first one (:func:`towerbench.robot.kinematics.branch_of`): consecutive samples on different branches
+        mean the motion crossed a singular set between them, however far from it the samples are.
+
+        Args:
+            path: ``(n, dim)`` planning-space waypoints from start to goal.
+            threshold: Manipulability threshold as a fraction of ``C_MAX`` (in ``[0, 1)``).
+            check_collision: Re-check the dense configurations with the exact checker (skip only where the
+                caller has just done so, e.g. after :meth:`dense_check`).
+
+        Raises:
+            ConfigError: ``threshold`` outside ``[0, 1)``.
+        """
+        if not (isinstance(threshold, (int, float)) and 0.0 <= threshold < 1.0):
+            raise ConfigError(f"manipulability threshold must be a fraction of C_MAX in [0, 1), got {threshold!r}")
+        limit = float(threshold) * float(rb.C_MAX)
+        path = np.atleast_2d(np.asarray(path, float))
+        try:
+            dense = self.path_joints(path)
+        except InvalidStateError:
+            seg = next(
+                (i for i in range(len(path) - 1) if self.edge_joints(path[i], path[i + 1]) is None), len(path) - 1
+            )
+            return Executability(False, "discontinuous", seg, math.nan, limit, 0)
+        manip = self.manipulability_batch(dense)
+        branches = np.asarray(rb.branch_of(dense), int)
+        bad = {
+            "collision": self._world.in_collision_batch(dense) if check_collision else np.zeros(len(dense), bool),
+            "singular": manip < limit,
+            "branch_flip": np.r_[False, branches[1:] != branches[0]],
+        }
+        first = {name: int(np.argmax(mask)) for name, mask in bad.items() if mask.any()}
+        min_m = float(manip.min())
+        if not first:
+            return Executability(True, None, -1, min_m, limit, len(dense))
+        # the earliest failure along the motion; at one row the order of EXECUTION_FAILURES decides
+        reason = min(first, key=lambda k: (first[k], EXECUTION_FAILURES.index(k)))
+        return Executability(False, reason, first[reason], min_m, limit, len(dense))
 
     @property
     def world(self) -> World:

@@ -50,10 +50,12 @@ class Query:
     start_joints: FloatArray
     goal_joints: FloatArray
     straight_line_free: bool = False
+    #: The screening's difficulty label (:class:`towerbench.bench.screening.Difficulty` as a dict), if any.
+    difficulty: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict in the query-set format."""
-        return {
+        """JSON-ready dict in the query-set format (``difficulty`` only where the query has one)."""
+        d = {
             "id": self.id,
             "name": self.name,
             "tool_rotation": np.asarray(self.tool_rotation).tolist(),
@@ -62,6 +64,9 @@ class Query:
             "goal": {"position": list(map(float, self.goal_position)), "joints": list(map(float, self.goal_joints))},
             "straight_line_free": bool(self.straight_line_free),
         }
+        if self.difficulty is not None:  # absent in the legacy sets: their hashes are unchanged
+            d["difficulty"] = dict(self.difficulty)
+        return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], where: str = "query") -> Query:
@@ -78,6 +83,7 @@ class Query:
                 start_joints=_joints(d["start"], f"{where}.start"),
                 goal_joints=_joints(d["goal"], f"{where}.goal"),
                 straight_line_free=bool(d.get("straight_line_free", False)),
+                difficulty=dict(d["difficulty"]) if isinstance(d.get("difficulty"), dict) else None,
             )
         except (KeyError, TypeError, ValueError) as err:
             raise QueryError(f"{where}: malformed query ({type(err).__name__}: {err})") from err
@@ -243,3 +249,88 @@ def split_queries(queries: Sequence[Query], split: str) -> list[Query]:
     if split == "train":
         return [q for i, q in enumerate(qs) if i not in held] or qs
     raise ConfigError(f"unknown query split {split!r}; choose one of {', '.join(SPLITS)}")
+
+
+# ---------------------------------------------------------------------- screened, split query sets
+#: The splits of a screened query set (:mod:`towerbench.bench.screening`): defaults are tuned on ``tuning``
+#: only and the leaderboard reports ``test``.
+QUERY_SET_SPLITS = ("tuning", "test")
+
+
+def split_file_name(region: int, split: str, space: str = "task", variant: str | None = None) -> str:
+    """File name of a screened query set: ``region<N>[.<variant>][.<space>].<split>.json``.
+
+    The ``task`` tier has no space part (``region2.test.json``); a held-out tower variant adds its name
+    (``region1.bolts3.test.json``).
+
+    Raises:
+        ConfigError: An unknown split.
+    """
+    if split not in QUERY_SET_SPLITS:
+        raise ConfigError(f"unknown query split {split!r}; choose one of {', '.join(QUERY_SET_SPLITS)}")
+    parts = [f"region{int(region)}"]
+    if variant:
+        parts.append(variant)
+    if space != "task":
+        parts.append(space)
+    return ".".join([*parts, split, "json"])
+
+
+def load_split(
+    region: int,
+    split: str,
+    space: str = "task",
+    variant: str | None = None,
+    directory: Path | None = None,
+    verify: bool = True,
+) -> list[Query]:
+    """Load a screened query set, checking its content hash against ``index.json``.
+
+    Raises:
+        ConfigError: An unknown split.
+        AssetError: The set has not been generated (the message gives the command), is unreadable or corrupt.
+    """
+    name = split_file_name(region, split, space, variant)
+    folder = Path(directory) if directory is not None else asset_path("queries")
+    path = folder / name
+    if not path.exists():
+        extra = f" variant={variant}" if variant else ""
+        raise AssetError(
+            f"query set {name} not found in {folder}: generate it with "
+            f"`towerbench gen-queries region={region} space={space}{extra}`"
+        )
+    try:
+        doc = json.loads(path.read_text())
+        index = json.loads((folder / "index.json").read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise AssetError(f"query set {path} unreadable: {err}") from err
+    if verify and index.get(name) != queries_hash(doc.get("queries", [])):
+        raise AssetError(f"query set {path} is corrupt: its sha256 does not match {folder / 'index.json'}")
+    if doc.get("split", split) != split:
+        raise AssetError(f"query set {path} is marked split {doc.get('split')!r}, not {split!r}")
+    return parse_query_set(doc, str(path), region=int(region))
+
+
+def save_split(
+    region: int,
+    split: str,
+    queries: Sequence[Query],
+    space: str = "task",
+    variant: str | None = None,
+    directory: Path | None = None,
+    meta: dict[str, Any] | None = None,
+) -> Path:
+    """Write a screened query set (with ``meta``: screening counts, oracles) and update the hash index."""
+    folder = Path(directory) if directory is not None else asset_path("queries")
+    folder.mkdir(parents=True, exist_ok=True)
+    name = split_file_name(region, split, space, variant)
+    doc = {"format": FORMAT, "region": int(region), "split": split, "space": space, "variant": variant}
+    doc.update(meta or {})
+    doc["queries"] = [q.to_dict() for q in queries]
+    path = folder / name
+    path.write_text(json.dumps(doc, indent=1) + "\n")
+    index_path = folder / "index.json"
+    index = json.loads(index_path.read_text()) if index_path.exists() else {}
+    index[name] = queries_hash(json.loads(path.read_text())["queries"])
+    index_path.write_text(json.dumps(index, indent=1, sort_keys=True) + "\n")
+    return path

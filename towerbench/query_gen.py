@@ -1,30 +1,49 @@
-"""Generator of the frozen query sets (maintainers only; the benchmark loads the frozen files).
+"""Generator of the screened query sets (maintainers; the benchmark loads the generated files).
 
-A query is kept when: start and goal are collision-free tool-tip positions near the tower (the tool
-within ``near`` of a member, like an operation target such as a bolt) for both collision checkers,
-both have IK on one common branch within the joint limits, and a reference planner (a baseline, not
-the proposed method) connects them in task space within a budget.
-Most kept queries (``blocked_fraction``) have a straight start–goal segment in collision, so they need
-planning. Deterministic given ``seed``.
+One command regenerates a region's sets (``towerbench gen-queries region=<N> [space=task|joint]
+[variant=<name>] [n=12] [seed=0]``; ``docs/benchmark.md`` lists the full sequence). Candidates are drawn
+deterministically from ``seed``: a start from a random arm configuration (so IK exists there, on its branch),
+the tool near the tower (within ``near`` of a member, like an operation target), a goal 0.15–0.45 m away with
+the same tool orientation. Each candidate is screened by :mod:`towerbench.bench.screening` (well-posed
+endpoints, feasibility decided by a planner-independent oracle, a difficulty label), about
+``blocked_fraction`` of the kept queries have a blocked straight line, and the kept queries are dealt into
+the disjoint ``tuning`` and ``test`` splits (a held-out tower variant only has ``test``).
+
+The legacy frozen sets (``region<N>.json``, chosen by a ranked planner) stay loadable for the committed
+results that reference them; nothing here rewrites them.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
-import math
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from towerbench import robot as rb
-from towerbench.planner import Budget, make_planner
-from towerbench.problem import PlanningProblem
-from towerbench.queries import Query, save_queries
+from towerbench.bench.screening import (
+    DEFAULT_ORACLES,
+    ENDPOINT_MANIPULABILITY_FLOOR,
+    ENDPOINT_MIN_CLEARANCE,
+    NARROW_INFLATION,
+    OracleSpec,
+    ScreeningCounts,
+    assert_disjoint,
+    assign_splits,
+    screen_candidates,
+)
+from towerbench.errors import ConfigError
+from towerbench.queries import QUERY_SET_SPLITS, Query, save_split
 from towerbench.types import FloatArray
 from towerbench.world import World
 
 log = logging.getLogger(__name__)
+
+#: Spaces (tiers) whose query sets the generator screens.
+GEN_SPACES = ("task", "joint")
 
 
 def _candidate(rng: np.random.Generator, world: World) -> tuple[FloatArray, int, FloatArray, FloatArray]:
@@ -37,70 +56,135 @@ def _candidate(rng: np.random.Generator, world: World) -> tuple[FloatArray, int,
     return t[:3, :3].copy(), int(rb.branch_of(q)), t[:3, 3].copy(), goal
 
 
-def generate_queries(
+def iter_candidates(
+    world: World, rng: np.random.Generator, near: float = 0.15, max_attempts: int = 500_000
+) -> Iterator[Query]:
+    """Candidate queries with both ends near the tower (tool within ``near`` of a member) and IK on one branch."""
+    from towerbench.problem import PlanningProblem
+
+    tool_link = len(rb.ARM_LINKS) - 1
+    nan = np.full(6, np.nan)
+    for _ in range(max_attempts):
+        rot, branch, start, goal = _candidate(rng, world)
+        cand = Query(0, "", rot, branch, start, goal, nan, nan)
+        prob = PlanningProblem(world, cand, "task")
+        joints = [prob.to_joints(p) for p in (start, goal)]
+        if any(j is None for j in joints):
+            continue
+        if any(world.link_clearances(j)[tool_link] > near for j in joints):
+            continue
+        yield cand
+
+
+def _world(region: int, variant: str | None, margin: float) -> World:
+    if variant is None:
+        return World(region, margin=margin)
+    from towerbench.tower.variants import variant_world
+
+    return variant_world(variant, region, margin)
+
+
+def generate_query_sets(
     region: int,
-    n: int = 24,
+    n: int = 12,
     seed: int = 0,
+    space: str = "task",
+    variant: str | None = None,
+    oracles: Sequence[OracleSpec] | None = None,
     blocked_fraction: float = 0.75,
     near: float = 0.15,
-    planners: tuple[str, ...] = ("rrt_star_connect", "ompl_rrt_connect"),
-    budget_s: float = 5.0,
-    max_attempts: int = 500000,
-) -> list[Query]:
-    """Generate ``n`` valid, solvable queries for ``region`` (see the module docstring).
+    margin: float = 0.005,
+    max_attempts: int = 500_000,
+) -> tuple[dict[str, list[Query]], ScreeningCounts]:
+    """Generate the screened, split query sets of ``region`` for one tier.
 
-    A candidate is solvable when one of the reference ``planners`` (baselines, not the proposed
-    method) connects it in task space within ``budget_s`` seconds.
+    Args:
+        region: Region id.
+        n: Queries per split.
+        seed: Candidate seed (deterministic; the oracles' seed too).
+        space: The tier's space (``task`` or ``joint``): endpoints, straight line and oracle are checked there.
+        variant: A held-out tower variant (:mod:`towerbench.tower.variants`): only a ``test`` split.
+        oracles: Oracles (default: :data:`~towerbench.bench.screening.DEFAULT_ORACLES` of ``space``).
+        blocked_fraction: Share of queries whose straight line is blocked.
+        near: Largest tool–tower distance at an endpoint (m).
+        margin: Collision margin (m) of the benchmark.
+        max_attempts: Cap on candidates drawn.
+
+    Returns:
+        ``{split: queries}`` (renamed ``r<N>[-<variant>][-j]-<split>-q<k>``) and the screening counts.
+
+    Raises:
+        ConfigError: Unknown space or variant, or ``n < 1``.
     """
+    if space not in GEN_SPACES:
+        raise ConfigError(f"gen-queries: space must be one of {GEN_SPACES}, got {space!r}")
+    if n < 1:
+        raise ConfigError(f"gen-queries: n must be >= 1, got {n}")
+    splits = ("test",) if variant else QUERY_SET_SPLITS
     rng = np.random.default_rng(seed)
-    n_blocked = math.ceil(blocked_fraction * n)
-    kept: list[Query] = []
-    blocked = 0
-    tool_link = len(rb.ARM_LINKS) - 1
-    with World(region) as world:
-        for _ in range(max_attempts):
-            if len(kept) == n:
-                break
-            rot, branch, start, goal = _candidate(rng, world)
-            q = Query(len(kept), "", rot, branch, start, goal, np.full(6, np.nan), np.full(6, np.nan))
-            prob = PlanningProblem(world, q, "task")
-            exact = PlanningProblem(world, q, "task", collision="exact")
-            joints = [prob.to_joints(p) for p in (start, goal)]
-            if any(j is None for j in joints):
-                continue
-            # valid for both checkers: every planner, whatever its backend, can start
-            if not all(prob.is_valid(p) and exact.is_valid(p) for p in (start, goal)):
-                continue
-            if any(world.link_clearances(j)[tool_link] > near for j in joints):
-                continue
-            free = prob.is_motion_valid(start, goal)
-            if (not free and blocked >= n_blocked) or (free and len(kept) - blocked >= n - n_blocked):
-                continue
-            solved = any(
-                make_planner(name).solve(prob, Budget(time_limit=budget_s, stop_at_first=True), rng).success
-                for name in planners
-            )
-            if not solved:
-                continue
-            blocked += not free
-            name = f"r{region}-q{len(kept):02d}"
-            kept.append(Query(len(kept), name, rot, branch, start, goal, joints[0], joints[1], bool(free)))
-            log.info("region %d: %s kept (branch %d, straight line %s)", region, name, branch,
-                     "free" if free else "blocked")
-    if len(kept) < n:
-        log.warning("region %d: only %d of %d queries found", region, len(kept), n)
-    return shuffle_queries(kept, region)
+    world = _world(region, variant, margin)
+    inflated = _world(region, variant, margin + NARROW_INFLATION)
+    try:
+        kept, counts = screen_candidates(
+            world,
+            iter_candidates(world, rng, near, max_attempts),
+            n * len(splits),
+            space=space,
+            oracles=oracles,
+            inflated_world=inflated,
+            seed=seed,
+            blocked_fraction=blocked_fraction,
+        )
+    finally:
+        world.close()
+        inflated.close()
+    if counts.kept < n * len(splits):
+        log.warning("region %d: only %d of %d queries passed the screening", region, counts.kept, n * len(splits))
+    labelled = [dataclasses.replace(q, difficulty=d.to_dict()) for q, d in kept]
+    parts = assign_splits(labelled, region, splits)
+    prefix = "-".join(p for p in (f"r{region}", variant, "j" if space == "joint" else None) if p)
+    out = {
+        split: [dataclasses.replace(q, id=i, name=f"{prefix}-{split}-q{i:02d}") for i, q in enumerate(qs)]
+        for split, qs in parts.items()
+    }
+    assert_disjoint(out)
+    return out, counts
+
+
+def _meta(space: str, counts: ScreeningCounts, seed: int, oracles: Sequence[OracleSpec] | None) -> dict[str, Any]:
+    used = DEFAULT_ORACLES[space] if oracles is None else oracles
+    return {
+        "screening": {
+            "seed": seed,
+            "endpoint_manipulability_floor": ENDPOINT_MANIPULABILITY_FLOOR,
+            "endpoint_min_clearance_m": ENDPOINT_MIN_CLEARANCE,
+            "narrow_inflation_m": NARROW_INFLATION,
+            "oracles": [dataclasses.asdict(o) | {"params": dict(o.params)} for o in used],
+            "counts": counts.to_dict(),
+        }
+    }
+
+
+def generate_and_save(
+    region: int,
+    n: int = 12,
+    seed: int = 0,
+    directory: Path | None = None,
+    space: str = "task",
+    variant: str | None = None,
+    oracles: Sequence[OracleSpec] | None = None,
+) -> list[Path]:
+    """Generate and write the screened query sets of ``region`` (one file per split) and update the index."""
+    sets, counts = generate_query_sets(region, n=n, seed=seed, space=space, variant=variant, oracles=oracles)
+    meta = _meta(space, counts, seed, oracles)
+    return [
+        save_split(region, split, qs, space=space, variant=variant, directory=directory, meta=meta)
+        for split, qs in sets.items()
+    ]
 
 
 def shuffle_queries(queries: list[Query], region: int) -> list[Query]:
     """A fixed permutation (seeded by the region), renumbered: blocked and free queries interleave,
     so any prefix of the set (e.g. ``queries=[0..9]``) has about the set's share of blocked ones."""
     order = np.random.default_rng(1000 + region).permutation(len(queries))
-    return [
-        dataclasses.replace(queries[k], id=i, name=f"r{region}-q{i:02d}") for i, k in enumerate(order)
-    ]
-
-
-def generate_and_save(region: int, n: int = 24, seed: int = 0, directory: Path | None = None) -> Path:
-    """Generate and write the frozen query set of ``region`` (and update the hash index)."""
-    return save_queries(region, generate_queries(region, n=n, seed=seed), directory)
+    return [dataclasses.replace(queries[k], id=i, name=f"r{region}-q{i:02d}") for i, k in enumerate(order)]

@@ -21,3 +21,4 @@ params:
   bas: true  # switch: bidirectional beetle antennae search candidates in the early phase (§3.2)
   multi_constraint: true  # switch: node selection by the multi-constraint objective (§3.3); off = nearest neighbour
   informed: true  # switch: informed-ellipsoid sampling and pruning after the first solution (§3.4)
+  objective_cost: false  # switch: choose-parent and rewiring minimise the multi-constraint cost d·(1 + αR̄ + (1−α)M̄) (the cost the tree minimises); false = the objective only picks the node to expand (docs/planners.md)

@@ -27,3 +27,4 @@ params:
   bas: false  # switch off, as in rrt_star_connect
   multi_constraint: false  # switch off, as in rrt_star_connect
   informed: false  # switch off, as in rrt_star_connect
+  objective_cost: false  # switch: choose-parent and rewiring minimise the multi-constraint cost (off, as in rrt_star_connect)

@@ -3,4 +3,4 @@
 # Ignores the cost threshold: budget.stop_at_first is enforced by towerbench's termination condition
 name: ompl_aorrtc
 params:
-  range: 0.0  # max extension per step (planning-space units: m or rad); 0.0 = OMPL auto, 0.2 x max extent of the bounds
+  range: null  # max extension per step (planning-space units: m or rad); null = 5 % of the bounds diagonal (the own planners' step_size); 0.0 = OMPL auto, 0.2 x max extent

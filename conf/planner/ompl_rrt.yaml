@@ -2,6 +2,6 @@
 # Planner class: towerbench.planners.ompl_planners:RRT; parameters documented there
 name: ompl_rrt
 params:
-  range: 0.0  # max extension per step (planning-space units: m or rad); 0.0 = OMPL auto, 0.2 x max extent of the bounds
+  range: null  # max extension per step (planning-space units: m or rad); null = 5 % of the bounds diagonal (the own planners' step_size); 0.0 = OMPL auto, 0.2 x max extent
   goal_bias: 0.05  # probability of sampling the goal
   intermediate_states: false  # keep the intermediate states of each extension as tree vertices

@@ -2,5 +2,5 @@
 # Planner class: towerbench.planners.ompl_planners:RRTConnect; parameters documented there
 name: ompl_rrt_connect
 params:
-  range: 0.0  # max extension per step (planning-space units: m or rad); 0.0 = OMPL auto, 0.2 x max extent of the bounds
+  range: null  # max extension per step (planning-space units: m or rad); null = 5 % of the bounds diagonal (the own planners' step_size); 0.0 = OMPL auto, 0.2 x max extent
   intermediate_states: false  # keep the intermediate states of each extension as tree vertices

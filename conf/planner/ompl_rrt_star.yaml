@@ -2,7 +2,7 @@
 # Planner class: towerbench.planners.ompl_planners:RRTstar; parameters documented there
 name: ompl_rrt_star
 params:
-  range: 0.0  # max extension per step (planning-space units: m or rad); 0.0 = OMPL auto, 0.2 x max extent of the bounds
+  range: null  # max extension per step (planning-space units: m or rad); null = 5 % of the bounds diagonal (the own planners' step_size); 0.0 = OMPL auto, 0.2 x max extent
   goal_bias: 0.05  # probability of sampling the goal
   rewire_factor: 1.1  # multiplier of the RRT*/BIT* rewiring radius or k
   use_k_nearest: true  # rewire over k-nearest (true) or an r-disc (false)

@@ -32,8 +32,13 @@ Choices where the seed is silent or ambiguous (documented here, tested in tests/
 * Beetle targets: the start beetle aims at the goal, the goal beetle at the start (the fixed roots,
   the seed's "X_target"; the alternative "other tree's newest node" chases a moving target).
 * BAS step vs. antenna spacing: see :mod:`~towerbench.planners.common.bas` (``d0`` defaults to ``L_step``).
-* The objective chooses only the node to expand from; choose-parent, rewiring, Connect and the
-  reported cost use path length (the seed's "update parent nodes" is standard RRT*). The objective is
+* The objective, read two ways (``objective_cost``): by default (``false``) it chooses only the node to
+  expand from, and choose-parent, rewiring, Connect and the reported cost use path length (the seed's
+  "update parent nodes" as standard RRT*); with ``objective_cost: true`` choose-parent and rewiring
+  minimise the edge cost ``d·(1 + αR̄ + (1 − α)M̄)`` (:meth:`RRTStarOps.set_objective_cost`), so the tree
+  minimises the multi-constraint term; the returned path is the minimum of that cost, and the progress
+  curve and reported cost stay path length. The ablations ``bbirrt_no_objective`` and
+  ``bbirrt_no_informed`` switch one ingredient off each. The objective is
   evaluated over the ``objective_k`` nearest nodes rather than all nodes (``objective_k: 0`` = all,
   the seed's literal "traverses all nodes"): over all nodes the position term always picks the node
   nearest the goal, which removes RRT's Voronoi bias and stalls at obstacles.
@@ -108,7 +113,10 @@ def make_ops(
     step = auto_step(problem, params["step_size"])
     radius_cap = 2.0 * step if params["rewire_radius"] is None else float(params["rewire_radius"])
     gamma = auto_gamma(problem, params["gamma"])
-    return RRTStarOps(problem, step, radius_cap, gamma, kinematics=kinematics, deadline=deadline)
+    ops = RRTStarOps(problem, step, radius_cap, gamma, kinematics=kinematics, deadline=deadline)
+    if params.get("objective_cost"):
+        ops.set_objective_cost(float(params["alpha"]), float(problem.manipulability_max))
+    return ops
 
 
 class RRTStarOps:
@@ -141,6 +149,30 @@ class RRTStarOps:
         self.kinematics = kinematics
         self.inv_dim = 1.0 / int(problem.dim)
         self.rewires = 0
+        #: ``(alpha, C_max)`` when the tree minimises the objective-weighted cost (:meth:`set_objective_cost`).
+        self.objective: tuple[float, float] | None = None
+
+    def set_objective_cost(self, alpha: float, c_max: float) -> None:
+        """Make choose-parent and rewiring minimise the multi-constraint cost instead of path length.
+
+        The cost of an edge ``p → c`` of length ``d`` is ``d · (1 + α R̄ + (1 − α) M̄)`` with the §3.3 terms of
+        the edge: ``R̄ = ‖q_c − q_p‖² / 6π`` (smoothness) and ``M̄ = 1 − C(q_c)/C_max`` (operability), both
+        clipped to [0, 1]. The factor lies in [1, 2], so the cost never undercuts the length (the informed
+        ellipsoid of a cost stays admissible) and is scale-free. Needs ``kinematics`` (q, C per node).
+        """
+        if not self.kinematics:
+            raise ValueError("the objective cost needs the per-node kinematics (kinematics=True)")
+        self.objective = (float(alpha), max(float(c_max), 1e-300))
+
+    def edge_factor(self, q_from: FloatArray, q_to: FloatArray, c_to: FloatArray) -> FloatArray:
+        """The objective's factor on edge lengths (1 with the plain length cost); broadcasts over rows."""
+        if self.objective is None:
+            return np.ones(np.shape(c_to))
+        alpha, c_max = self.objective
+        dq = np.asarray(q_to, dtype=float) - np.asarray(q_from, dtype=float)
+        r_bar = np.clip(np.sum(dq * dq, axis=-1) / objective.R_MAX, 0.0, 1.0)
+        m_bar = np.clip(1.0 - np.asarray(c_to, dtype=float) / c_max, 0.0, 1.0)
+        return 1.0 + alpha * r_bar + (1.0 - alpha) * m_bar
 
     def radius(self, n: int) -> float:
         """Rewiring radius for a tree of ``n`` nodes."""
@@ -188,9 +220,15 @@ class RRTStarOps:
         r = self.radius(tree.n + 1)
         near = np.flatnonzero(sq <= r * r)
         dists = np.sqrt(sq[near])
-        costs = tree.cost[near] + dists
         best_parent = int(i_from)
-        best_cost = float(tree.cost[i_from]) + min(d, self.step)
+        if self.objective is None:
+            costs = tree.cost[near] + dists
+            best_cost = float(tree.cost[i_from]) + min(d, self.step)
+            out_factor = np.ones(len(near))
+        else:  # the edge costs into x_new from each near node, and out of it (for rewiring)
+            costs = tree.cost[near] + dists * self.edge_factor(tree.q[near], q, np.full(len(near), c))
+            best_cost = float(tree.cost[i_from]) + min(d, self.step) * float(self.edge_factor(tree.q[i_from], q, c))
+            out_factor = self.edge_factor(np.asarray(q)[None], tree.q[near], tree.manip[near])
         for k in np.argsort(costs, kind="stable"):
             if costs[k] >= best_cost - _EPS or self.expired():
                 break  # (at the deadline the steering parent, already checked, stays)
@@ -200,10 +238,11 @@ class RRTStarOps:
                 break
         new = tree.add(x_new, best_parent, best_cost, q, c)
         # rewire: near nodes that get cheaper through the new node
-        better = (best_cost + dists < tree.cost[near] - _EPS) & (near != best_parent)
+        through = dists * out_factor
+        better = (best_cost + through < tree.cost[near] - _EPS) & (near != best_parent)
         if np.any(better):
             cand = near[better]
-            cand_d = dists[better]
+            cand_d = through[better]
             ok = self.problem.is_motion_valid_batch(np.repeat(x_new[None], len(cand), axis=0), tree.x[cand])
             for j, dj, valid in zip(cand, cand_d, ok, strict=True):
                 if self.expired():
@@ -260,6 +299,11 @@ class RRTStarConnectCore(Planner):
         "bas": Param(bool, doc="switch: beetle antennae search in the early phase"),
         "multi_constraint": Param(bool, doc="switch: node selection by the multi-constraint objective"),
         "informed": Param(bool, doc="switch: informed sampling and pruning after the first solution"),
+        "objective_cost": Param(
+            bool,
+            doc="switch: choose-parent and rewiring minimise the multi-constraint cost (the cost the tree "
+            "minimises) instead of path length; off = the objective only picks the node to expand",
+        ),
     }
 
     defaults: ClassVar[dict[str, Any]] = {
@@ -284,6 +328,7 @@ class RRTStarConnectCore(Planner):
         "bas": True,
         "multi_constraint": True,
         "informed": True,
+        "objective_cost": False,
     }
     spaces: ClassVar[tuple[str, ...]] = ("task", "joint")
     name: ClassVar[str] = "rrt_star_connect_core"
@@ -322,7 +367,8 @@ class RRTStarConnectCore(Planner):
         lower = np.asarray(problem.lower, dtype=float)
         upper = np.asarray(problem.upper, dtype=float)
         use_bas, use_obj, use_inf = bool(p["bas"]), bool(p["multi_constraint"]), bool(p["informed"])
-        ops = make_ops(problem, p, kinematics=use_obj, deadline=deadline)
+        use_obj_cost = bool(p["objective_cost"])
+        ops = make_ops(problem, p, kinematics=use_obj or use_obj_cost, deadline=deadline)
         step = ops.step
         l_step = step if p["L_step"] is None else float(p["L_step"])
 
@@ -340,7 +386,7 @@ class RRTStarConnectCore(Planner):
             for x0, tgt in ((start, goal), (goal, start)):
                 beetles.append(Beetle(x0, tgt, l_step, p["eta"], p["d0"], lower, upper, p["bas_max_redraws"]))
         sampler = InformedSampler(start, goal, lower, upper, deadline=deadline)
-        c_max = float(problem.manipulability_max) if use_obj else 1.0
+        c_max = float(problem.manipulability_max) if use_obj or use_obj_cost else 1.0
         k_obj = int(p["objective_k"])
         fallback = bool(p["objective_fallback"])
         goal_bias = float(p["goal_bias"])
@@ -427,9 +473,13 @@ class RRTStarConnectCore(Planner):
                     if first_time is None:
                         first_time = elapsed
                         solved_at = it
-                    progress_log.append((elapsed, best_cost))
+                    # the curve is path length in both readings (the matched-budget tables compare it)
+                    shown = best_cost
+                    if use_obj_cost:
+                        shown = path_length(join_trees(trees[0], best_pair[0], trees[1], best_pair[1]))
+                    progress_log.append((elapsed, shown))
                     if progress is not None:
-                        progress(elapsed, best_cost)
+                        progress(elapsed, shown)
                     if budget.stop_at_first:
                         break
                     if use_inf and best_cost < last_prune_cost * (1.0 - float(p["prune_threshold"])):

@@ -31,6 +31,7 @@ import difflib
 import os
 import re
 import sys
+import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -90,12 +91,27 @@ class JobFailed(BaseException):  # noqa: N818 - a carrier, raised only between a
         return (JobFailed, (str(self),))
 
 
+def _job_label() -> str:
+    """``job <num> (<overrides>): `` in a multirun (which job of the sweep failed), else empty."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    hc = HydraConfig.get()
+    if hc.mode != RunMode.MULTIRUN:
+        return ""
+    return f"job {hc.job.num} ({' '.join(hc.overrides.task)}): "
+
+
 def task(cfg: DictConfig) -> dict[str, Any]:
-    """:func:`run_job` as the Hydra task: a :class:`TowerbenchError` leaves as :class:`JobFailed`."""
+    """:func:`run_job` as the Hydra task: a :class:`TowerbenchError` leaves as :class:`JobFailed`.
+
+    In a multirun the message names the job and its overrides, so a sweep's failure says which job it was.
+    """
     try:
         return run_job(cfg)
     except TowerbenchError as err:
-        raise JobFailed(str(err), err) from err
+        label = _job_label()
+        raise JobFailed(label + str(err), None if label else err) from err
 
 
 #: ``towerbench run`` itself: Hydra's entry point around :func:`task` (it reads ``sys.argv[1:]``).
@@ -126,6 +142,18 @@ def _listed_options(msg: str) -> list[str]:
             break  # the list ends where the search path (not indented) begins
         options.append(line.strip())
     return options
+
+
+def _submitit_job_failure(err: BaseException) -> str | None:
+    """The :class:`JobFailed` message of a job that submitit reports as failed, else ``None``.
+
+    A submitit worker writes no result for a ``BaseException``; its launcher raises an error that holds
+    the worker's stderr, where the job's own last line is ``...app.JobFailed: <message>``.
+    """
+    if not type(err).__module__.startswith("submitit."):
+        return None
+    found = re.findall(rf"^{re.escape(JobFailed.__module__)}\.JobFailed: (.+)$", str(err), flags=re.MULTILINE)
+    return found[-1].strip() if found else None
 
 
 def user_error(err: BaseException) -> TowerbenchError:
@@ -184,7 +212,10 @@ def _hydra_call(argv: Sequence[str]) -> Iterator[None]:
     if "COMP_LINE" in os.environ:
         os.environ["COMP_LINE"] = completion_line(os.environ["COMP_LINE"])
     try:
-        yield
+        with warnings.catch_warnings():
+            # conf/hydra/launcher/{ray,submitit_*}.yaml extend the plugins' configs of the same name on purpose
+            warnings.filterwarnings("ignore", message=r"\s*'hydra/launcher/\w+' is validated against ConfigStore")
+            yield
     finally:
         sys.argv = saved_argv
         for key in ("HYDRA_FULL_ERROR", "COMP_LINE"):
@@ -216,6 +247,8 @@ def run_app(argv: Sequence[str]) -> int:
         with _hydra_call(argv):
             hydra_app()
     except JobFailed as failed:
+        # Ray re-raises a task's exception as a RayTaskError subclass of it; the original is its ``cause``
+        failed = failed.cause if isinstance(getattr(failed, "cause", None), JobFailed) else failed
         raise (failed.error if failed.error is not None else TowerbenchError(str(failed))) from None
     except TowerbenchError:
         raise
@@ -225,6 +258,11 @@ def run_app(argv: Sequence[str]) -> int:
         if not _raised_by_config_libs(err):
             raise  # a bug, not a user error: keep the traceback
         raise user_error(err) from err
+    except Exception as err:
+        message = _submitit_job_failure(err)
+        if message is None:
+            raise
+        raise TowerbenchError(message) from None
     except SystemExit as err:  # argparse (bad flags, --help) and Hydra's info commands exit; keep the status
         return err.code if isinstance(err.code, int) else (0 if err.code is None else 2)
     finally:

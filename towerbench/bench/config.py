@@ -78,6 +78,13 @@ class RunConfig:
         progress: Show a progress bar on stderr.
         problem_factory: Name of a problem source registered in the ``towerbench.problems`` entry-point group
             (``tower``: the tower world; plugins and tests register others). Never an import path.
+        split: ``tuning`` or ``test``: the region's screened query set of that split for ``space``
+            (``assets/queries/region<N>[.<space>].<split>.json``, :mod:`towerbench.bench.screening`); ``null``:
+            the legacy frozen set ``region<N>.json``. The leaderboard protocol runs ``split=test``.
+        tower_variant: A held-out tower variant (:mod:`towerbench.tower.variants`; needs ``split=test``).
+        manipulability_threshold: Execution threshold as a fraction of ``C_MAX``: a trial succeeds only if
+            every configuration of its dense path is at or above it (and collision-free, without a branch
+            flip); see :meth:`towerbench.problem.PlanningProblem.executability`.
     """
 
     planner: PlannerConfig = field(default_factory=PlannerConfig)
@@ -97,6 +104,9 @@ class RunConfig:
     resume: bool = True
     progress: bool = True
     problem_factory: str = DEFAULT_PROBLEM_FACTORY
+    manipulability_threshold: float = 0.05
+    split: str | None = None
+    tower_variant: str | None = None
 
 
 @dataclass(frozen=True)
@@ -121,6 +131,9 @@ class RunSpec:
     resume: bool = True
     progress: bool = True
     problem_factory: str = DEFAULT_PROBLEM_FACTORY
+    manipulability_threshold: float = 0.05
+    split: str | None = None
+    tower_variant: str | None = None
 
 
 def _yaml_planners() -> set[str]:
@@ -203,6 +216,23 @@ def _queries(value: Any) -> tuple[int, ...] | None:
     return queries
 
 
+def _split_and_variant(split: Any, variant: Any, query_file: str | None) -> tuple[str | None, str | None]:
+    """Check ``split`` and ``tower_variant`` (a variant's queries are held out: only ``split=test``)."""
+    from towerbench.queries import QUERY_SET_SPLITS
+    from towerbench.tower.variants import variant_names
+
+    if split is not None and split not in QUERY_SET_SPLITS:
+        raise ConfigError(f"split must be one of {', '.join(QUERY_SET_SPLITS)} or null, got {split!r}")
+    if split is not None and query_file is not None:
+        raise ConfigError(f"split={split} and query_file={query_file} both choose the queries: give one")
+    if variant is not None:
+        if variant not in variant_names():
+            raise ConfigError(f"unknown tower_variant {variant!r}; choose one of {', '.join(variant_names())}")
+        if split != "test":
+            raise ConfigError(f"tower_variant={variant} is a held-out test set: run it with split=test")
+    return split, variant
+
+
 def validate(cfg: DictConfig | RunConfig | dict[str, Any]) -> RunSpec:
     """Check a composed config and return a :class:`RunSpec`.
 
@@ -271,6 +301,10 @@ def validate(cfg: DictConfig | RunConfig | dict[str, Any]) -> RunSpec:
         key: _bool(d, key, default)
         for key, default in (("execute", False), ("record", True), ("resume", True), ("progress", True))
     }
+    threshold = d.get("manipulability_threshold", 0.05)
+    if not _is_real(threshold) or not 0 <= threshold < 1:  # also rejects NaN
+        raise ConfigError(f"manipulability_threshold must be a fraction of C_MAX in [0, 1), got {threshold!r}")
+    split, variant = _split_and_variant(d.get("split"), d.get("tower_variant"), query_file)
     factory = str(d.get("problem_factory") or DEFAULT_PROBLEM_FACTORY)
     if factory not in problem_factories():
         raise ConfigError(
@@ -291,5 +325,8 @@ def validate(cfg: DictConfig | RunConfig | dict[str, Any]) -> RunSpec:
         query_file=query_file,
         collision=collision,
         problem_factory=factory,
+        manipulability_threshold=float(threshold),
+        split=split,
+        tower_variant=variant,
         **flags,
     )

@@ -1,6 +1,6 @@
 """The leaderboard: tables (Markdown, CSV) and plots from ``results.jsonl`` files.
 
-``towerbench leaderboard results=DIR [out=DIR] [plots=true] [n_boot=2000]`` reads every
+``towerbench leaderboard results=DIR [out=DIR] [plots=true] [n_boot=2000] [site=true]`` reads every
 ``results.jsonl`` under ``results`` (recursively, in sorted path order), drops lines that are not valid
 :data:`~towerbench.bench.schema.TRIAL_SCHEMA` records (with a warning), deduplicates trials by their
 identity (``trial_id``; the last occurrence in sorted path order wins, so the same trial read twice counts
@@ -11,6 +11,7 @@ once) and writes into ``out``::
     region<r>.md        the paper's Table 2–4 columns, extended columns, paper columns (†), provenance
     region<r>.csv       the same rows as region<r>.md, raw numbers
     plots/region<r>_{time,cost,anytime,manipulability}.png
+    site/index.html     the same rows as a sortable, filterable web page with per-trial detail (site.py)
 
 A row is a :class:`~towerbench.bench.variants.Variant`: a planner in one space under one configuration,
 so a parameter sweep gives one row per setting, labelled by what differs. Tables and plots use the same
@@ -48,6 +49,7 @@ from towerbench.bench.leaderboard_tables import (
     render_index,
     render_region_markdown,
 )
+from towerbench.bench.site import write_site
 from towerbench.bench.variants import Variant, variant_suffixes
 from towerbench.errors import ConfigError
 
@@ -154,6 +156,7 @@ def write_leaderboard(
     make_plots: bool = True,
     n_boot: int = stats.N_BOOTSTRAP,
     command: str | None = None,
+    site: bool = True,
 ) -> list[Path]:
     """Generate the leaderboard files from the results under ``results_dir`` into ``out_dir``.
 
@@ -163,6 +166,7 @@ def write_leaderboard(
         make_plots: Also write the PNG plots.
         n_boot: Bootstrap resamples per confidence interval.
         command: The generation command recorded in the provenance (default: the equivalent CLI call).
+        site: Also write the static web page ``out_dir/site/index.html`` (:mod:`towerbench.bench.site`).
 
     Returns:
         The written files, in writing order.
@@ -176,6 +180,7 @@ def write_leaderboard(
         command = f"towerbench leaderboard results={results_dir} out={out_dir}"
         command += "" if make_plots else " plots=false"
         command += "" if n_boot == stats.N_BOOTSTRAP else f" n_boot={n_boot}"
+        command += "" if site else " site=false"
     grouped = group_trials(loaded.records)
     written: list[Path] = []
     all_rows: list[Record] = []
@@ -198,23 +203,41 @@ def write_leaderboard(
     index = out / "index.md"
     index.write_text(render_index(list(grouped), plot_files, loaded.records, loaded, command), encoding="utf-8")
     written += [combined, index]
+    if site:
+        written += write_site(
+            out,
+            loaded,
+            grouped,
+            all_rows,
+            plot_files=plot_files,
+            results_dir=results_dir,
+            n_boot=n_boot,
+            command=command,
+            profile=manipulability_profile,
+        )
     return written
 
 
 def leaderboard_main(argv: Sequence[str]) -> int:
-    """``towerbench leaderboard results=DIR [out=DIR] [plots=true] [n_boot=2000]``; returns the status."""
+    """``towerbench leaderboard results=DIR [out=DIR] [plots=true] [n_boot=2000] [site=true]``; returns the status."""
     from towerbench.args import parse_overrides
 
-    o = parse_overrides(argv, {"results": None, "out": "leaderboard", "plots": True, "n_boot": stats.N_BOOTSTRAP})
+    o = parse_overrides(
+        argv, {"results": None, "out": "leaderboard", "plots": True, "n_boot": stats.N_BOOTSTRAP, "site": True}
+    )
     if o["results"] is None:
         raise ConfigError("missing required key: results=<directory with results.jsonl files>")
     if not isinstance(o["plots"], bool):
         raise ConfigError(f"plots must be true or false, got {o['plots']!r}")
+    if not isinstance(o["site"], bool):
+        raise ConfigError(f"site must be true or false, got {o['site']!r}")
     try:
         n_boot = int(o["n_boot"])
     except (TypeError, ValueError) as err:
         raise ConfigError(f"n_boot must be an integer, got {o['n_boot']!r}") from err
     command = "towerbench leaderboard " + " ".join(argv)
-    files = write_leaderboard(str(o["results"]), str(o["out"]), make_plots=o["plots"], n_boot=n_boot, command=command)
+    files = write_leaderboard(
+        str(o["results"]), str(o["out"]), make_plots=o["plots"], n_boot=n_boot, command=command, site=o["site"]
+    )
     log.info("wrote %d files to %s", len(files), o["out"])
     return 0

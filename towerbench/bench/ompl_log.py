@@ -1,19 +1,38 @@
-"""Write trial records as an OMPL benchmark log (the format ``ompl_benchmark_statistics`` parses).
+"""Write trial records as OMPL benchmark logs (the format ``ompl_benchmark_statistics`` parses).
 
-``ompl_benchmark_statistics benchmark.log -d benchmark.db`` turns the log into the SQLite database that
-Planner Arena (plannerarena.org) plots. Run properties use OMPL's own metric names so Planner Arena pairs
-them with OMPL's planners; towerbench extras follow. Units: ``time`` in s, ``solution length`` in the
-planning space's units (task: m, joint: rad), ``solution clearance`` in m, ``cost`` the tool-tip path
-length in cm (the paper's "Cost", as in ``results.jsonl``), ``solution smoothness`` the paper's R
-(Σ squared joint steps, rad²; OMPL's own smoothness is an angle measure — same name, same "lower is
-better").
+``ompl_benchmark_statistics ompl_benchmark/*.log -d benchmark.db`` turns the logs into the SQLite database
+that Planner Arena (plannerarena 1.0.1, ``plannerarena.org``) plots. OMPL's parser reads one experiment per
+file and Planner Arena shows one *problem* (experiment name) at a time, so :func:`write_logs` writes one
+log — one experiment — per (region, space, query): ``towerbench-region2-task-q3``, with ``region``,
+``space``, ``query``, ``query name`` and ``query hash`` as experiment properties (Planner Arena's problem
+parameters). Logs of several jobs (planners) into one database give each problem every planner's runs.
+
+Run properties use OMPL's own metric names so Planner Arena pairs them with OMPL's planners; towerbench
+extras follow. One unit per quantity across the run and progress tables:
+
+* ``time``, ``first solution time``: s;
+* ``memory``: MB (MiB, as OMPL), the peak resident-memory increase over the planner call
+  (:func:`towerbench.bench.trial.run_trial`);
+* ``solution length`` and progress ``best cost``: the planning-space path length, as OMPL's path length
+  objective (task space: m of straight tool travel; joint space: rad);
+* ``cost``: the tool-tip path length along the executed motion in m (``cost_cm / 100``; the paper's Cost);
+* ``solution clearance``: m; ``solution smoothness``: the paper's R (Σ squared joint steps, rad²; OMPL's own
+  smoothness is an angle measure — same name, same "lower is better").
+
+Progress is sampled as OMPL's benchmark progress thread does: one row every :data:`PROGRESS_INTERVAL_S`
+of the run, carrying the best cost so far (NULL before the first solution), derived from the trial's
+recorded improvement times.
 """
 
 from __future__ import annotations
 
+import bisect
 import datetime as _dt
 import json
 import math
+import os
+import re
+import shutil
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -75,6 +94,7 @@ def _ok(key: str) -> Callable[[dict[str, Any]], Any]:
 #: (OMPL property "name TYPE", value from a trial record).
 RUN_PROPERTIES: tuple[tuple[str, Callable[[dict[str, Any]], Any]], ...] = (
     ("time REAL", lambda r: r.get("time_s")),
+    ("memory REAL", lambda r: r.get("memory_mb")),
     ("solved BOOLEAN", lambda r: bool(r.get("success"))),
     ("status ENUM", lambda r: status_index(str(r.get("status")))),
     ("approximate solution BOOLEAN", lambda r: r.get("status") == "approximate"),
@@ -88,7 +108,7 @@ RUN_PROPERTIES: tuple[tuple[str, Callable[[dict[str, Any]], Any]], ...] = (
     ("motion checks INTEGER", lambda r: r.get("motion_checks")),
     ("iterations INTEGER", lambda r: r.get("iterations")),
     ("first solution time REAL", lambda r: r.get("first_solution_time_s")),
-    ("cost REAL", _ok("cost_cm")),
+    ("cost REAL", lambda r: None if not r.get("success") or r.get("cost_cm") is None else r["cost_cm"] / 100.0),
     ("joint length REAL", _ok("joint_length_rad")),
     ("min manipulability REAL", _ok("min_manipulability")),
     ("mean manipulability REAL", _ok("mean_manipulability")),
@@ -97,6 +117,41 @@ RUN_PROPERTIES: tuple[tuple[str, Callable[[dict[str, Any]], Any]], ...] = (
     ("trial seed INTEGER", lambda r: r.get("trial_seed")),
 )
 PROGRESS_PROPERTIES = ("time REAL", "best cost REAL")
+#: Interval (s) of the periodic progress samples (OMPL's ``Benchmark::Request::timeBetweenUpdates``).
+PROGRESS_INTERVAL_S = 0.01
+
+
+def periodic_progress(
+    improvements: Iterable[Sequence[float | None]] | None, time_s: float, interval: float = PROGRESS_INTERVAL_S
+) -> list[tuple[float, float | None]]:
+    """OMPL-style progress samples of one run: ``(t, best cost so far)`` at ``t = interval, 2·interval, …``.
+
+    Args:
+        improvements: ``(time_s, cost)`` of the run's improvements (the record's ``progress``).
+        time_s: The run's duration; no sample is taken after it (as OMPL's thread stops with the planner).
+        interval: Sampling interval (s).
+
+    Returns:
+        One sample per tick up to ``time_s``; the cost is None before the first solution.
+    """
+    if not interval > 0:
+        raise ValueError(f"progress interval must be positive, got {interval}")
+    events = sorted((float(t), float(c)) for t, c in (improvements or []) if t is not None and c is not None)
+    times = [t for t, _ in events]
+    best: list[float] = []
+    for _, c in events:
+        best.append(c if not best else min(best[-1], c))
+    n = int(math.floor(float(time_s or 0.0) / interval + 1e-9))
+    out: list[tuple[float, float | None]] = []
+    for k in range(1, n + 1):
+        t = round(k * interval, 9)
+        i = _count_le(times, t)
+        out.append((t, best[i - 1] if i else None))
+    return out
+
+
+def _count_le(sorted_values: Sequence[float], x: float) -> int:
+    return bisect.bisect_right(sorted_values, x)
 
 
 def _fmt(value: Any) -> str:
@@ -124,8 +179,9 @@ def format_log(
     version: str | None = None,
     started: _dt.datetime | None = None,
     total_time_s: float | None = None,
+    progress_interval: float = PROGRESS_INTERVAL_S,
 ) -> str:
-    """The text of an OMPL benchmark log of ``records`` (grouped by planner, in order of appearance).
+    """The text of one OMPL benchmark log (one experiment) of ``records`` (grouped by planner, in order).
 
     A planner run in several configurations (a parameter sweep, a changed budget) gives one OMPL planner
     per configuration, named by what differs (``bbirrt [refine_iterations=0]``), each with its own
@@ -145,6 +201,7 @@ def format_log(
             ``version`` as token 1), e.g. ``"towerbench version 0.1.0"``.
         started: Start time (default now).
         total_time_s: Time spent collecting the data (default: sum of trial times).
+        progress_interval: Interval of the periodic progress samples (s).
     """
     records = list(records)
     by_variant: dict[Variant, list[dict[str, Any]]] = {}
@@ -189,18 +246,13 @@ def format_log(
         out.append(f"{len(runs)} runs")
         for r in runs:
             out.append("".join(f"{_fmt(get(r))}; " for _, get in RUN_PROPERTIES))
-        if any(r.get("progress") for r in runs):
+        if any(r.get("progress") for r in runs):  # periodic samples where the planner reports costs
             out.append(f"{len(PROGRESS_PROPERTIES)} progress properties for each run")
             out += list(PROGRESS_PROPERTIES)
             out.append(f"{len(runs)} runs")
             for r in runs:
-                samples, last_t = [], None
-                for t, c in r.get("progress") or []:
-                    if t is None or t == last_t:  # (runid, time) is the table's primary key
-                        continue
-                    last_t = t
-                    samples.append(f"{_fmt(float(t))},{_fmt(None if c is None else float(c))},;")
-                out.append("".join(samples))
+                samples = periodic_progress(r.get("progress"), float(r.get("time_s") or 0.0), progress_interval)
+                out.append("".join(f"{_fmt(t)},{_fmt(c)},;" for t, c in samples))
         out.append(".")
     return "\n".join(out) + "\n"
 
@@ -212,3 +264,77 @@ def write_log(path: str | Path, records: Iterable[dict[str, Any]], **kwargs: Any
     tmp.write_text(format_log(records, **kwargs), encoding="utf-8")
     tmp.replace(path)
     return path
+
+
+def problem_key(record: dict[str, Any]) -> tuple[int, str, int]:
+    """The (region, space, query) of a record: one OMPL experiment, one Planner Arena problem."""
+    return int(record.get("region") or 0), str(record.get("space")), int(record.get("query") or 0)
+
+
+def _safe(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "x"
+
+
+def write_logs(
+    directory: str | Path,
+    records: Iterable[dict[str, Any]],
+    *,
+    experiment: str,
+    properties: dict[str, tuple[str, Any]] | None = None,
+    **kwargs: Any,
+) -> list[Path]:
+    """Write one log per (region, space, query) of ``records`` into ``directory``, replacing it atomically.
+
+    The experiment of query ``k`` is named ``<experiment>-q<k>``; its properties are ``properties`` plus
+    ``region``, ``space``, ``query``, ``query name`` and ``query hash``. The logs are written to a
+    temporary sibling directory that then replaces ``directory`` (logs of queries no longer in
+    ``records`` do not survive; a failed write leaves the old directory).
+
+    Args:
+        directory: The output directory (e.g. ``<run dir>/ompl_benchmark``).
+        records: Trial records.
+        experiment: Experiment name prefix (whitespace becomes ``_``).
+        properties: Common experiment properties ``{name: (TYPE, value)}``.
+        **kwargs: Passed to :func:`format_log` (seed, time limit, host, setup, version, …).
+
+    Returns:
+        The written log files, in (region, space, query) order.
+    """
+    directory = Path(directory)
+    groups: dict[tuple[int, str, int], list[dict[str, Any]]] = {}
+    for r in records:
+        groups.setdefault(problem_key(r), []).append(r)
+    tmp = directory.with_name(f".{directory.name}.tmp")
+    old = directory.with_name(f".{directory.name}.old")
+    for leftover in (tmp, old):
+        if leftover.exists():
+            shutil.rmtree(leftover)
+    tmp.mkdir(parents=True)
+    names = []
+    try:
+        for (region, space, query), runs in sorted(groups.items()):
+            name = f"{'_'.join(experiment.split())}-q{query}"
+            props = dict(properties or {})
+            props.update(
+                {
+                    "region": ("INTEGER", region),
+                    "space": ("VARCHAR", space),
+                    "query": ("INTEGER", query),
+                    "query name": ("VARCHAR", runs[0].get("query_name")),
+                    "query hash": ("VARCHAR", runs[0].get("query_hash")),
+                }
+            )
+            # a property without a value would be a line "name TYPE =" that OMPL's parser cannot split
+            props = {k: v for k, v in props.items() if v[1] is not None}
+            text = format_log(runs, experiment=name, properties=props, **kwargs)
+            (tmp / f"{_safe(name)}.log").write_text(text, encoding="utf-8")
+            names.append(f"{_safe(name)}.log")
+        if directory.exists():
+            os.replace(directory, old)
+        os.replace(tmp, directory)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+        if old.exists():
+            shutil.rmtree(old, ignore_errors=True)
+    return [directory / n for n in names]

@@ -73,18 +73,30 @@ class TowerProblems:
         margin: Collision margin (m).
         query_file: A user query file (or ``named``) instead of the region's frozen set.
         collision: Planning collision backend (``fast`` or ``exact``).
+        split: The screened query set of this split for ``space`` (None: the legacy frozen set).
+        tower_variant: Plan on this held-out tower variant's world.
     """
 
     def __init__(
-        self, region: int, space: str, margin: float, query_file: str | None = None, collision: str = "fast"
+        self,
+        region: int,
+        space: str,
+        margin: float,
+        query_file: str | None = None,
+        collision: str = "fast",
+        split: str | None = None,
+        tower_variant: str | None = None,
     ) -> None:
-        from towerbench.queries import load_queries, load_query_file
+        from towerbench.queries import load_queries, load_query_file, load_split
 
         self.region = int(region)
         self.space = space
         self.margin = float(margin)
         self.collision = collision
-        if query_file == NAMED_QUERIES:
+        self.tower_variant = tower_variant
+        if split is not None:
+            self._queries = load_split(self.region, split, space=space, variant=tower_variant)
+        elif query_file == NAMED_QUERIES:
             from towerbench.twin.named import load_named_queries
 
             self._queries = list(load_named_queries().values())
@@ -101,6 +113,10 @@ class TowerProblems:
         return query_hash(self._queries[query])
 
     def _get_world(self) -> Any:
+        if self._world is None and self.tower_variant is not None:
+            from towerbench.tower.variants import variant_world
+
+            self._world = variant_world(self.tower_variant, self.region, self.margin)
         if self._world is None:  # built lazily: a job whose trials are all done builds none
             from towerbench.world import World
 
@@ -157,7 +173,15 @@ class TowerProblems:
 
 def tower_problems(spec: RunSpec) -> TowerProblems:
     """The default problem factory (``problem_factory: tower``)."""
-    return TowerProblems(spec.region, spec.space, spec.margin, spec.query_file, spec.collision)
+    return TowerProblems(
+        spec.region,
+        spec.space,
+        spec.margin,
+        spec.query_file,
+        spec.collision,
+        split=getattr(spec, "split", None),
+        tower_variant=getattr(spec, "tower_variant", None),
+    )
 
 
 ProblemFactory = Callable[[RunSpec], ProblemSource]

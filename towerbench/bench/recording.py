@@ -1,16 +1,30 @@
 """MCAP recording of benchmark trials for Foxglove (JSON messages with hand-written jsonschema schemas).
 
-Layout: one set of topics for the whole file; trial ``k`` (0-based, in ``trial()`` call order) occupies
-the log-time slot ``[(k + 1) * TRIAL_PERIOD_NS, (k + 2) * TRIAL_PERIOD_NS)`` of a synthetic timeline, so
-scrubbing Foxglove's timeline steps through the trials and the file does not depend on the wall clock.
+Timeline: log times are real. A trial starts at its wall-clock start (the record's ``started_at``), or,
+when the previous trial's playback has not ended by then, right after it (so trials never overlap and the
+file stays in time order); a trial without ``started_at`` follows the previous one, the first at
+:data:`EPOCH_NS` (2000-01-01T00:00:00Z, the documented epoch of synthetic recordings). Within a trial:
+
+* at its start ``t0``: the planner's diagnostics and the summary, and the robot at the start configuration;
+* from ``t0 + time_s`` (the planning time): the robot moving along the timed executable trajectory
+  (``joint_trajectory`` at ``joint_trajectory_t``: TOPP-RA where the trial was executed, the
+  constant-speed timing of :func:`towerbench.metrics.constant_speed_times` otherwise), sampled at its rows,
+  at most :data:`PLAYBACK_HZ` per second; it then holds the goal for :data:`HOLD_NS`.
+
 Every scene entity keeps a fixed id across trials, so a trial's entities replace the previous trial's;
 an entity a trial lacks (e.g. no ellipsoid) is deleted at that trial's start.
 
 Topics (schema in parentheses):
 
-* ``/tower`` (``foxglove.SceneUpdate``), at t = 0: cubes for boxes (members, plates), cylinders for
-  bolts, in frame ``world``.
-* ``/tf`` (``foxglove.FrameTransform``), at t = 0: ``world`` → ``base``, the robot base pose.
+* ``/tower`` (``foxglove.SceneUpdate``), once: cubes for boxes (members, plates), cylinders for bolts, in
+  frame ``world``.
+* ``/robot`` (``foxglove.SceneUpdate``), once: one frame-locked entity per robot link holding the link's
+  collision primitives (capsules as a cylinder and two spheres) in the link's own frame, so Foxglove's 3D
+  panel draws the arm wherever ``/tf`` puts the links.
+* ``/tf`` (``foxglove.FrameTransforms``): the robot's kinematic tree by URDF link name, ``world`` →
+  ``mount`` → ``platform`` → (``upper_gripper``, ``base_link`` → ``link1`` → … → ``link6`` → ``tool``); the
+  static part with the scene and at every trial's start, the arm links at every trajectory sample.
+  ``tool``'s origin is the tool tip (the ``ee_path`` point).
 * ``/trial/trees`` (``foxglove.SceneUpdate``): one LINE_LIST (type 2) per tree, a segment parent→child
   per non-root node.
 * ``/trial/bas_probes`` (``foxglove.SceneUpdate``): spheres at the BAS antenna probes.
@@ -18,24 +32,28 @@ Topics (schema in parentheses):
   the radii and rotated (3-D, i.e. task space, only); ``c_best``/``c_min`` in the entity metadata.
 * ``/trial/path`` (``foxglove.SceneUpdate``): LINE_STRIP (type 0) of the tool-tip path (green if
   successful, red otherwise).
-* ``/trial/joint_states`` (``sensor_msgs/JointState``, JSON with the ROS field names): one message per
-  path waypoint, spread over the first half of the trial's slot.
-* ``/trial/summary`` (``towerbench/TrialSummary``): meta, status, timings, scalar metrics.
+* ``/trial/joint_states`` (``sensor_msgs/JointState``, JSON with the ROS field names): the joint vector at
+  every trajectory sample (the same times as ``/tf``).
+* ``/trial/summary`` (``towerbench/TrialSummary``): meta, status, timings, scalar metrics, the playback
+  start and duration.
 
 All positions are world-frame metres. Joint-space trees, probes and paths are drawn at their tool-tip
 positions (through ``problem.ee_position``). Each :meth:`Recorder.trial` ends with ``Writer.flush()``, so
 a killed run leaves a file whose flushed trials :func:`read_messages` recovers with the non-seeking reader.
 A trial's messages are built first and written together, so an interruption while a trial is being
 recorded (SIGTERM turned into an exception) leaves no half trial, and :meth:`Recorder.close` in a
-``finally:`` still finishes a valid file.
+``finally:`` still finishes a valid file. The scene is written with the first trial (at its log time, so
+the timeline does not start years earlier), or at :meth:`Recorder.close` if no trial came.
 
 A recorder never overwrites a recording: a resumed run records into a new file per attempt
 (:func:`attempt_path`: ``trials.mcap``, ``trials.1.mcap``, …), and :func:`recording_files` lists them in
-attempt order. Message schemas and builders live in :mod:`towerbench.bench.recording_messages`.
+attempt order. Message schemas and builders live in :mod:`towerbench.bench.recording_messages`; the
+Foxglove layout ``docs/foxglove_layout.json`` opens the 3D panel on these topics.
 """
 
 from __future__ import annotations
 
+import datetime as _dt
 import json
 import logging
 import re
@@ -58,16 +76,17 @@ from towerbench.bench.recording_messages import (
     TOPIC_JOINTS,
     TOPIC_PATH,
     TOPIC_PROBES,
+    TOPIC_ROBOT,
     TOPIC_SCHEMAS,
     TOPIC_SUMMARY,
     TOPIC_TF,
     TOPIC_TOWER,
     TOPIC_TREES,
     WORLD_FRAME,
+    frame_transform,
     jsonable,
     line_primitive,
     pose,
-    quat,
     rgba,
     rotation_to_quat_xyzw,
     scene_entity,
@@ -77,8 +96,12 @@ from towerbench.bench.recording_messages import (
 
 log = logging.getLogger(__name__)
 
-#: Length of one trial's slot on the synthetic timeline (ns).
-TRIAL_PERIOD_NS = 10_000_000_000
+#: Log time of the first trial that has no wall-clock start (2000-01-01T00:00:00Z), in ns.
+EPOCH_NS = 946_684_800_000_000_000
+#: Most robot samples (``/tf`` and ``/trial/joint_states``) per second of playback.
+PLAYBACK_HZ = 60.0
+#: How long a trial's last pose is held before the next trial may start (ns).
+HOLD_NS = 500_000_000
 
 _TREE_COLORS = ((0.15, 0.45, 0.95, 0.6), (0.95, 0.45, 0.15, 0.6), (0.3, 0.75, 0.3, 0.6))
 _FASTENER = (0.25, 0.25, 0.28, 1.0)
@@ -89,9 +112,11 @@ _KIND_COLORS = {
     "nut": _FASTENER,
     "plate": (0.55, 0.55, 0.6, 1.0),
 }
-#: Bulky record fields left out of the summary's ``meta`` (they are on their own topics).
-_BULKY = ("joint_path", "ee_path")
+#: Bulky record fields left out of the summary's ``meta`` and ``metrics`` (they are on their own topics).
+_BULKY = ("joint_path", "ee_path", "joint_trajectory", "joint_trajectory_t")
 _MEMBER_COLOR = (0.72, 0.74, 0.78, 1.0)
+#: Moving links of the arm and the MDH frame each rides on (``tool``: frame 6 moved to the tool tip).
+_ARM_FRAMES = (("link1", 1), ("link2", 2), ("link3", 3), ("link4", 4), ("link5", 5), ("link6", 6))
 
 
 # --------------------------------------------------------------------------- recorder
@@ -125,6 +150,10 @@ class Recorder:
         self._closed = False
         self._seq = 0
         self.n_trials = 0
+        #: Earliest log time of the next trial (ns): the end of the previous trial's playback and hold.
+        self.cursor_ns = EPOCH_NS
+        self._pending_scene: list[tuple[str, Mapping[str, Any]]] = []
+        self._static_tf: list[tuple[str, str, np.ndarray]] = []
         try:
             self._writer = Writer(self._stream, compression=comp[compression])
             self._writer.start(profile="", library="towerbench")
@@ -154,14 +183,19 @@ class Recorder:
 
     # -------------------------------------------------------------- scene
     def scene(self, world_or_primitives: Any, base_pose: np.ndarray | None = None) -> None:
-        """Write the static tower (``/tower``) and the robot base transform (``/tf``) at t = 0.
+        """Set the static scene: the tower (``/tower``), the robot (``/robot``) and its static frames.
+
+        The messages are written with the first trial, at its log time (or by :meth:`close`).
 
         Args:
-            world_or_primitives: A ``World`` (its ``primitives`` and ``base_pose`` are used) or an
-                iterable of primitives with ``name``, ``kind``, ``center``, ``quat_xyzw`` and either
-                ``half_extents`` (box) or ``radius`` + ``length`` (cylinder, axis = local z).
-            base_pose: 4×4 world pose of the robot base; defaults to the world's ``base_pose``.
+            world_or_primitives: A ``World`` (its ``primitives``, ``base_pose`` and the robot's platform link
+                poses are used) or an iterable of primitives with ``name``, ``kind``, ``center``,
+                ``quat_xyzw`` and either ``half_extents`` (box) or ``radius`` + ``length`` (cylinder, axis =
+                local z).
+            base_pose: 4×4 world pose of the arm's base (MDH frame 0); defaults to the world's
+                ``base_pose``. Without one, no robot and no ``/tf`` are recorded.
         """
+        self._check_open()
         prims = getattr(world_or_primitives, "primitives", world_or_primitives)
         if base_pose is None:
             base_pose = getattr(world_or_primitives, "base_pose", None)
@@ -190,19 +224,22 @@ class Recorder:
             {"key": "boxes", "value": str(len(cubes))},
             {"key": "cylinders", "value": str(len(cylinders))},
         ]
-        out: list[tuple[str, int, Mapping[str, Any]]] = [(TOPIC_TOWER, 0, {"deletions": [], "entities": [ent]})]
+        self._pending_scene = [(TOPIC_TOWER, {"deletions": [], "entities": [ent]})]
+        self._static_tf = []
         if base_pose is not None:
-            t = np.asarray(base_pose, float)
-            tf = {
-                "timestamp": time_msg(0),
-                "parent_frame_id": WORLD_FRAME,
-                "child_frame_id": BASE_FRAME,
-                "translation": vec3(t[:3, 3]),
-                "rotation": quat(rotation_to_quat_xyzw(t[:3, :3])),
-            }
-            out.append((TOPIC_TF, 0, tf))
-        self._write_all(out)
-        self.flush()
+            self._static_tf = static_frames(world_or_primitives, np.asarray(base_pose, float))
+            self._pending_scene.append((TOPIC_ROBOT, {"deletions": [], "entities": robot_entities(0)}))
+
+    def _scene_messages(self, ns: int) -> list[tuple[str, int, Mapping[str, Any]]]:
+        """The pending scene stamped at ``ns`` (and the static frames), once."""
+        out: list[tuple[str, int, Mapping[str, Any]]] = []
+        for topic, msg in self._pending_scene:
+            for e in msg["entities"]:
+                e["timestamp"] = time_msg(ns)
+            out.append((topic, ns, msg))
+        if self._pending_scene and self._static_tf:
+            out.append((TOPIC_TF, ns, {"transforms": [frame_transform(ns, *f) for f in self._static_tf]}))
+        return out
 
     # -------------------------------------------------------------- trials
     def trial(
@@ -212,25 +249,27 @@ class Recorder:
         result: Any,
         metrics: Mapping[str, Any] | None = None,
     ) -> int:
-        """Write one trial's messages in its time slot and flush.
+        """Write one trial's messages on the timeline (see the module docstring) and flush.
 
         Args:
             meta: Identifies the trial (planner, region, query, run, seed, space, …; the runner passes its
-                results record); stored in the summary without ``joint_path``/``ee_path``.
+                results record, whose ``started_at`` places the trial on the timeline and whose
+                ``joint_trajectory_t``/``joint_trajectory_timing`` time the playback); stored in the summary
+                without the bulky paths.
             problem: The ``PlanningProblem`` (``dim``, ``ee_position``, ``to_joints_batch``); may be None
                 when every point is already a 3-D world position and ``metrics`` has ``joint_path``.
             result: A ``PlanResult``; ``extra`` may hold ``trees`` [(nodes, parents), …], ``bas_probes``
                 (points) and ``ellipsoid`` {center, rotation, radii, c_best, c_min}.
-            metrics: A ``PathMetrics`` or its ``to_dict()`` (``ee_path`` and ``joint_path`` are drawn when
-                present; other fields go to the summary).
+            metrics: A ``PathMetrics`` or its ``to_dict()`` (``ee_path`` is drawn and ``joint_trajectory``,
+                else ``joint_path``, is played back when present; other fields go to the summary).
 
         Returns:
-            The trial's index ``k`` (its slot on the timeline).
+            The trial's index ``k`` (in call order).
         """
         self._check_open()
         k = self.n_trials
-        t0 = (k + 1) * TRIAL_PERIOD_NS
-        out: list[tuple[str, int, Mapping[str, Any]]] = []  # written together at the end
+        t0 = max(_start_ns(meta.get("started_at")) or self.cursor_ns, self.cursor_ns)
+        out = self._scene_messages(t0)  # written together at the end
         if metrics is not None and hasattr(metrics, "to_dict"):  # a PathMetrics
             metrics = metrics.to_dict()
         metrics = dict(metrics or {})
@@ -283,22 +322,16 @@ class Recorder:
         else:
             out.append(_deletion(TOPIC_PATH, "path", t0))
 
-        joints = metrics.get("joint_path")
-        if joints is None and path is not None and len(path) and problem is not None:
-            joints = np.asarray(problem.to_joints_batch(np.asarray(path, float)))
-        joints = [] if joints is None else np.asarray(joints, float)
+        joints, times, timing = _trajectory(meta, metrics, problem, path)
         names = list(meta.get("joint_names", DEFAULT_JOINT_NAMES))
-        step = (TRIAL_PERIOD_NS // 2) // max(1, len(joints))
-        for i, q in enumerate(joints):
-            ns = t0 + i * step
-            msg = {
-                "header": {"stamp": time_msg(ns), "frame_id": BASE_FRAME},
-                "name": names[: len(q)],
-                "position": q,
-                "velocity": [],
-                "effort": [],
-            }
-            out.append((TOPIC_JOINTS, ns, msg))
+        t_play = t0 + max(0, round(float(getattr(result, "time_s", 0.0) or 0.0) * 1e9))
+        end = t_play
+        for i in playback_indices(times):
+            ns = t0 if i == 0 else t_play + round(float(times[i]) * 1e9)
+            end = max(end, ns)
+            out += self._robot_sample(ns, joints[i], names, static=i == 0)
+        if len(joints) and t_play > t0:  # the start configuration again when it starts moving
+            out += self._robot_sample(t_play, joints[0], names, static=False)
 
         summary = {
             "trial": k,
@@ -310,14 +343,37 @@ class Recorder:
             "iterations": int(getattr(result, "iterations", 0)),
             "tree_sizes": list(getattr(result, "tree_sizes", []) or []),
             "cost": getattr(result, "cost", None),
-            "n_waypoints": len(joints),
-            "metrics": {m: v for m, v in metrics.items() if m not in ("ee_path", "joint_path")},
+            "n_waypoints": len(waypoints if (waypoints := _first(metrics.get("joint_path"))) is not None else joints),
+            "metrics": {m: v for m, v in metrics.items() if m not in _BULKY},
+            "playback_start": time_msg(t_play),
+            "playback_duration_s": float(times[-1]) if len(times) else 0.0,
+            "trajectory_timing": timing,
         }
         out.append((TOPIC_SUMMARY, t0, summary))
-        self._write_all(out)
+        self._write_all(sorted(out, key=lambda m: m[1]))  # stable: ties keep build order
+        self._pending_scene = []
+        self.cursor_ns = end + HOLD_NS
         self.n_trials += 1
         self.flush()
         return k
+
+    def _robot_sample(
+        self, ns: int, q: np.ndarray, names: list[str], static: bool
+    ) -> list[tuple[str, int, Mapping[str, Any]]]:
+        """``/tf`` (arm links; with the static frames when ``static``) and ``/trial/joint_states`` at ``ns``."""
+        out: list[tuple[str, int, Mapping[str, Any]]] = []
+        if self._static_tf and len(q) == 6:
+            frames = (self._static_tf if static else []) + arm_frames(q)
+            out.append((TOPIC_TF, ns, {"transforms": [frame_transform(ns, *f) for f in frames]}))
+        msg = {
+            "header": {"stamp": time_msg(ns), "frame_id": BASE_FRAME},
+            "name": names[: len(q)],
+            "position": q,
+            "velocity": [],
+            "effort": [],
+        }
+        out.append((TOPIC_JOINTS, ns, msg))
+        return out
 
     def _write_all(self, messages: list[tuple[str, int, Mapping[str, Any]]]) -> None:
         """Encode every message first, then add them: an encoding error leaves nothing of the trial."""
@@ -332,14 +388,19 @@ class Recorder:
 
     # -------------------------------------------------------------- lifetime
     def close(self) -> None:
-        """Finish the MCAP file (summary, index, footer) and close it; idempotent."""
+        """Write a scene no trial carried, finish the MCAP file (summary, index, footer) and close it; idempotent."""
         if self._closed:
             return
-        self._closed = True
         try:
-            self._writer.finish()
+            if self._pending_scene:
+                self._write_all(self._scene_messages(self.cursor_ns))
+                self._pending_scene = []
         finally:
-            self._stream.close()
+            self._closed = True
+            try:
+                self._writer.finish()
+            finally:
+                self._stream.close()
 
     def __enter__(self) -> Recorder:
         return self
@@ -348,6 +409,153 @@ class Recorder:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+# --------------------------------------------------------------------------- robot frames and geometry
+def _start_ns(started_at: Any) -> int | None:
+    """Log time (ns since the Unix epoch) of an ISO 8601 ``started_at`` (naive = local time), else None."""
+    if not isinstance(started_at, str):
+        return None
+    try:
+        when = _dt.datetime.fromisoformat(started_at)
+    except ValueError:
+        log.warning("started_at %r is not ISO 8601; the trial follows the previous one", started_at)
+        return None
+    return round(when.timestamp() * 1e9)
+
+
+def _trajectory(
+    meta: Mapping[str, Any], metrics: Mapping[str, Any], problem: Any, path: Any
+) -> tuple[np.ndarray, np.ndarray, str | None]:
+    """``(joints, times, timing)`` to play back: the executable trajectory, else the waypoints, else the start."""
+    from towerbench.metrics import TIMING_CONSTANT_SPEED, constant_speed_times
+
+    joints = _first(metrics.get("joint_trajectory"), meta.get("joint_trajectory"))
+    times = _first(meta.get("joint_trajectory_t"), metrics.get("joint_trajectory_t"))  # the record's: maybe TOPP-RA
+    timing = meta.get("joint_trajectory_timing") or metrics.get("joint_trajectory_timing")
+    if joints is None:
+        times, timing = None, None
+        joints = _first(metrics.get("joint_path"))
+        if joints is None and path is not None and len(path) and problem is not None:
+            joints = np.asarray(problem.to_joints_batch(np.asarray(path, float)))
+    if joints is None or not len(joints):
+        start = getattr(problem, "start", None)  # a failed trial: show the arm at its start
+        joints = []
+        if start is not None and hasattr(problem, "to_joints_batch"):
+            try:  # a by-product: a problem that cannot map its start (invalid, a plugin's toy) shows no arm
+                with np.errstate(all="ignore"):
+                    q0 = np.asarray(problem.to_joints_batch(np.atleast_2d(np.asarray(start, float))), float)
+            except Exception as err:
+                log.debug("no start configuration to show: %s: %s", type(err).__name__, err)
+                q0 = np.zeros((0, 6))
+            joints = q0 if q0.ndim == 2 and len(q0) and np.isfinite(q0).all() else []
+    joints = np.atleast_2d(np.asarray(joints, float)) if len(joints) else np.zeros((0, 6))
+    if times is None or len(times) != len(joints):
+        times, timing = constant_speed_times(joints), (TIMING_CONSTANT_SPEED if len(joints) > 1 else timing)
+    return joints, np.asarray(times, float), timing
+
+
+def _first(*values: Any) -> Any:
+    """The first of ``values`` that is a non-empty sequence or array, else None."""
+    return next((v for v in values if v is not None and len(v)), None)
+
+
+def playback_indices(times: np.ndarray, hz: float = PLAYBACK_HZ) -> np.ndarray:
+    """Rows of a timed trajectory to publish: the first row at or after every ``1/hz`` tick, and the last."""
+    times = np.asarray(times, float)
+    if len(times) == 0:
+        return np.zeros(0, int)
+    ticks = np.arange(0.0, float(times[-1]), 1.0 / hz)
+    idx = np.searchsorted(times, ticks, side="left").clip(0, len(times) - 1)
+    return np.unique(np.r_[0, idx, len(times) - 1])
+
+
+def arm_frames(q: np.ndarray) -> list[tuple[str, str, np.ndarray]]:
+    """``(parent, child, pose of child in parent)`` of the moving links at joint vector ``q``."""
+    from towerbench.robot.kinematics import fk_frames
+    from towerbench.robot.mdh import TOOL_LENGTH
+
+    frames = fk_frames(np.asarray(q, float))
+    out: list[tuple[str, str, np.ndarray]] = []
+    parent, parent_pose = BASE_FRAME, np.eye(4)
+    for name, i in _ARM_FRAMES:
+        out.append((parent, name, np.linalg.inv(parent_pose) @ frames[i]))
+        parent, parent_pose = name, frames[i]
+    tool = np.eye(4)
+    tool[2, 3] = TOOL_LENGTH  # the tool frame sits at the tool tip, on the flange's z axis
+    out.append(("link6", "tool", tool))
+    return out
+
+
+def static_frames(world: Any, base_pose: np.ndarray) -> list[tuple[str, str, np.ndarray]]:
+    """``(parent, child, pose)`` of the robot's fixed links: the URDF tree from ``world`` when it has the
+    robot (``mount`` → ``platform`` → ``upper_gripper``/``base_link``), else ``world`` → ``base_link``."""
+    from towerbench.robot.geometry import LINK_PARENT, PLATFORM_LINKS
+
+    client = getattr(world, "client", None)
+    links = getattr(world, "link_index", None)
+    mount = getattr(world, "mount_pose", None)
+    if client is None or links is None or mount is None:
+        return [(WORLD_FRAME, BASE_FRAME, base_pose)]
+    poses = {"mount": np.asarray(mount, float)}
+    for name in PLATFORM_LINKS[1:]:
+        state = client.getLinkState(world.robot_id, links[name], computeForwardKinematics=True)
+        t = np.eye(4)
+        t[:3, :3] = np.asarray(client.getMatrixFromQuaternion(state[5]), float).reshape(3, 3)
+        t[:3, 3] = state[4]
+        poses[name] = t
+    poses[BASE_FRAME] = base_pose  # the planner's base frame, exactly (PyBullet's is float32)
+    out = [(WORLD_FRAME, "mount", poses["mount"])]
+    out += [(LINK_PARENT[n], n, np.linalg.inv(poses[LINK_PARENT[n]]) @ poses[n]) for n in PLATFORM_LINKS[1:]]
+    return out
+
+
+def robot_entities(ns: int) -> list[dict[str, Any]]:
+    """One frame-locked ``SceneEntity`` per robot link with its collision primitives (link frame)."""
+    from towerbench.robot import geometry as geo
+
+    ents = []
+    for link in geo.LINKS:
+        cubes: list[dict[str, Any]] = []
+        spheres: list[dict[str, Any]] = []
+        cylinders: list[dict[str, Any]] = []
+        color = rgba(link.rgba)
+        for prim in link.primitives:
+            if isinstance(prim, geo.Box):
+                q = rotation_to_quat_xyzw(geo.rpy_matrix(prim.rpy))
+                cubes.append(
+                    {"pose": pose(prim.center, q), "size": vec3(2.0 * np.asarray(prim.half_extents)), "color": color}
+                )
+                continue
+            p0, p1 = np.asarray(prim.p0, float), np.asarray(prim.p1, float)
+            d = 2.0 * float(prim.radius)
+            axis = p1 - p0
+            length = float(np.linalg.norm(axis))
+            q = rotation_to_quat_xyzw(geo.rotation_z_to(axis)) if length > 0 else np.array([0.0, 0, 0, 1])
+            cylinders.append(
+                {
+                    "pose": pose(0.5 * (p0 + p1), q),
+                    "size": {"x": d, "y": d, "z": length},
+                    "bottom_scale": 1.0,
+                    "top_scale": 1.0,
+                    "color": color,
+                }
+            )
+            if isinstance(prim, geo.Capsule):  # the capsule's round ends
+                spheres += [{"pose": pose(p), "size": vec3((d, d, d)), "color": color} for p in (p0, p1)]
+        if cubes or spheres or cylinders:
+            ents.append(
+                scene_entity(
+                    f"robot/{link.name}",
+                    ns,
+                    frame_id=link.name,
+                    frame_locked=True,
+                    cubes=cubes,
+                    spheres=spheres,
+                    cylinders=cylinders,
+                )
+            )
+    return ents
 
 
 def _scene_update(topic: str, eid: str, ns: int, **prims: list[dict[str, Any]]) -> tuple[str, int, dict[str, Any]]:

@@ -1,7 +1,7 @@
 """Foxglove message schemas and builders of the MCAP recording (:mod:`towerbench.bench.recording`).
 
 The schemas are hand-written jsonschema subsets of Foxglove's (``foxglove.SceneUpdate``,
-``foxglove.FrameTransform``), ROS's ``sensor_msgs/JointState`` (JSON with the ROS field names) and
+``foxglove.FrameTransforms``), ROS's ``sensor_msgs/JointState`` (JSON with the ROS field names) and
 towerbench's own ``towerbench/TrialSummary``; the builders return the JSON-ready dicts those schemas
 describe. All positions are world-frame metres.
 """
@@ -14,14 +14,17 @@ from typing import Any
 
 import numpy as np
 
-#: Frames: the world (tower) frame and the robot base frame (``/tf`` gives world → base).
+#: Frames: the world (tower) frame and the arm's base frame (MDH frame 0). Every robot link has the frame of
+#: its URDF link name (``mount``, ``platform``, ``upper_gripper``, ``base_link``, ``link1`` … ``link6``,
+#: ``tool``), so a URDF-based Foxglove scene and the recorded ``/robot`` primitives use the same frames.
 WORLD_FRAME = "world"
-BASE_FRAME = "base"
+BASE_FRAME = "base_link"
 #: Joint names of ``/trial/joint_states`` when the trial meta has no ``joint_names``.
 DEFAULT_JOINT_NAMES = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
 
 #: Topics (the schema of each: :data:`TOPIC_SCHEMAS`).
 TOPIC_TOWER = "/tower"
+TOPIC_ROBOT = "/robot"
 TOPIC_TF = "/tf"
 TOPIC_TREES = "/trial/trees"
 TOPIC_PROBES = "/trial/bas_probes"
@@ -111,18 +114,20 @@ _DELETION = _obj(
     "foxglove.SceneEntityDeletion",
 )
 
+_FRAME_TRANSFORM = _obj(
+    {
+        "timestamp": _TIME,
+        "parent_frame_id": {"type": "string"},
+        "child_frame_id": {"type": "string"},
+        "translation": _VEC3,
+        "rotation": _QUAT,
+    },
+    "foxglove.FrameTransform",
+)
+
 SCHEMAS: dict[str, dict[str, Any]] = {
     "foxglove.SceneUpdate": _obj({"deletions": _arr(_DELETION), "entities": _arr(_ENTITY)}, "foxglove.SceneUpdate"),
-    "foxglove.FrameTransform": _obj(
-        {
-            "timestamp": _TIME,
-            "parent_frame_id": {"type": "string"},
-            "child_frame_id": {"type": "string"},
-            "translation": _VEC3,
-            "rotation": _QUAT,
-        },
-        "foxglove.FrameTransform",
-    ),
+    "foxglove.FrameTransforms": _obj({"transforms": _arr(_FRAME_TRANSFORM)}, "foxglove.FrameTransforms"),
     "sensor_msgs/JointState": _obj(
         {
             "header": _obj({"stamp": _TIME, "frame_id": {"type": "string"}}, "std_msgs/Header"),
@@ -148,6 +153,9 @@ SCHEMAS: dict[str, dict[str, Any]] = {
             "cost": {"type": ["number", "null"]},
             "n_waypoints": {"type": "integer", "minimum": 0},
             "metrics": {"type": "object"},
+            "playback_start": _TIME,  # log time at which the robot starts moving along the trajectory
+            "playback_duration_s": _NUM,
+            "trajectory_timing": {"type": ["string", "null"]},
         },
         "required": ["trial", "meta", "success", "status", "time_s", "iterations", "metrics"],
     },
@@ -155,7 +163,8 @@ SCHEMAS: dict[str, dict[str, Any]] = {
 
 TOPIC_SCHEMAS: dict[str, str] = {
     TOPIC_TOWER: "foxglove.SceneUpdate",
-    TOPIC_TF: "foxglove.FrameTransform",
+    TOPIC_ROBOT: "foxglove.SceneUpdate",
+    TOPIC_TF: "foxglove.FrameTransforms",
     TOPIC_TREES: "foxglove.SceneUpdate",
     TOPIC_PROBES: "foxglove.SceneUpdate",
     TOPIC_ELLIPSOID: "foxglove.SceneUpdate",
@@ -216,19 +225,41 @@ def rotation_to_quat_xyzw(rot: np.ndarray) -> np.ndarray:
     return -out if out[3] < 0 else out
 
 
-def scene_entity(eid: str, ns: int, **prims: list[dict[str, Any]]) -> dict[str, Any]:
-    """A ``SceneEntity`` in the world frame that lives until replaced; ``prims`` by kind (``lines=[…]``)."""
+def scene_entity(
+    eid: str, ns: int, frame_id: str = WORLD_FRAME, frame_locked: bool = False, **prims: list[dict[str, Any]]
+) -> dict[str, Any]:
+    """A ``SceneEntity`` that lives until replaced; ``prims`` by kind (``lines=[…]``).
+
+    Args:
+        eid: Entity id (an entity with the same id replaces it).
+        ns: Timestamp (ns).
+        frame_id: Frame of the primitives' poses.
+        frame_locked: Follow the frame as its transform changes (robot links) instead of staying where the
+            frame was at ``ns``.
+    """
     ent: dict[str, Any] = {
         "timestamp": time_msg(ns),
-        "frame_id": WORLD_FRAME,
+        "frame_id": frame_id,
         "id": eid,
         "lifetime": time_msg(0),
-        "frame_locked": False,
+        "frame_locked": frame_locked,
         "metadata": [],
     }
     for key in ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models"):
         ent[key] = prims.get(key, [])
     return ent
+
+
+def frame_transform(ns: int, parent: str, child: str, transform: np.ndarray) -> dict[str, Any]:
+    """A ``FrameTransform`` from ``parent`` to ``child`` (``transform``: 4×4 pose of child in parent)."""
+    t = np.asarray(transform, float)
+    return {
+        "timestamp": time_msg(ns),
+        "parent_frame_id": parent,
+        "child_frame_id": child,
+        "translation": vec3(t[:3, 3]),
+        "rotation": quat(rotation_to_quat_xyzw(t[:3, :3])),
+    }
 
 
 def line_primitive(kind: int, points: np.ndarray, color: Sequence[float], thickness: float) -> dict[str, Any]:

@@ -55,6 +55,8 @@ IDENTITY_FIELDS = (
     "execute",
     "code_commit",
     "code_dirty",
+    "manipulability_threshold",
+    "tower_variant",
 )
 
 _VALIDATOR = jsonschema.Draft202012Validator(TRIAL_SCHEMA)

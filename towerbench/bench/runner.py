@@ -24,6 +24,7 @@ import datetime as _dt
 import errno
 import json
 import logging
+import math
 import os
 import signal
 import threading
@@ -56,17 +57,18 @@ from towerbench.bench.results import (
     write_atomic,
 )
 from towerbench.bench.summary import INVALID_STATUSES, format_summary, summarize
-from towerbench.bench.trial import outcome_fields, run_trial, trial_seed
+from towerbench.bench.trial import can_fork, forward_signal, in_fresh_process, outcome_fields, run_trial, trial_seed
 from towerbench.errors import ConfigError, InvalidStateError, OutputError, QueryError, TowerbenchError
 from towerbench.planner import Budget, Planner, clear_cancel, get_planner_class, planner_distribution, request_cancel
 from towerbench.problem_api import ProblemAPI
 from towerbench.provenance import code_revision
 
-__all__ = ["RECORDING_NAME", "SUMMARY_NAME", "OMPL_LOG_NAME", "TrialRunner", "format_summary", "summarize"]
+__all__ = ["RECORDING_NAME", "SUMMARY_NAME", "OMPL_LOG_DIR", "TrialRunner", "format_summary", "summarize"]
 
 log = logging.getLogger(__name__)
 
-OMPL_LOG_NAME = "ompl_benchmark.log"
+#: Directory of the OMPL benchmark logs, one per (region, space, query) (:func:`ompl_log.write_logs`).
+OMPL_LOG_DIR = "ompl_benchmark"
 RECORDING_NAME = "trials.mcap"
 SUMMARY_NAME = "summary.txt"
 LOCK_NAME = ".towerbench.lock"
@@ -107,6 +109,7 @@ def stop_on_signals() -> Iterator[_Stop]:
         return
 
     def handler(signum: int, frame: Any) -> None:
+        forward_signal(signum)  # a trial running in a fresh process cancels itself the same way
         if stop.signum is not None:
             raise Terminated(signum)
         stop.signum = signum
@@ -156,6 +159,16 @@ def open_recorder(path: Path) -> Any | None:
         log.info("MCAP recording skipped: %s", err)
         return None
     return Recorder(path)
+
+
+def _picklable(value: Any) -> bool:
+    try:
+        import pickle
+
+        pickle.dumps(value)
+    except Exception:
+        return False
+    return True
 
 
 def _metric_value(metrics: Any, name: str) -> Any:
@@ -234,6 +247,9 @@ class TrialRunner:
             "stop_at_first": s.stop_at_first,
             "query_file": s.query_file,
             "execute": s.execute,
+            "manipulability_threshold": s.manipulability_threshold,
+            "split": s.split,
+            "tower_variant": s.tower_variant,
             "code_commit": commit,
             "code_dirty": dirty,
             "versions": meta["versions"],
@@ -246,11 +262,35 @@ class TrialRunner:
     def run_trial(
         self, source: ProblemSource, planner: Planner, base: dict[str, Any]
     ) -> tuple[dict[str, Any], ProblemAPI | None, Any, Any]:
-        """Run one trial; returns (record without host/time, problem, plan result, metrics)."""
+        """Run one trial; returns (record without host/time, problem, plan result, metrics).
+
+        A planner with process-global random state (``isolate_trials``) runs in a fresh forked process, so its
+        result depends on its trial seed only; the parent then rebuilds the (cheap) problem for the recorder.
+        """
+        if getattr(planner, "isolate_trials", False) and can_fork():
+            rec, result, metrics = in_fresh_process(lambda: self._trial_payload(source, planner, base))
+            problem = None
+            if not str(rec.get("status", "")).startswith("invalid_"):
+                with contextlib.suppress(TowerbenchError):
+                    problem = source.problem(base["query"])
+            return rec, problem, result, metrics
+        return self._run_trial(source, planner, base)
+
+    def _trial_payload(self, source: ProblemSource, planner: Planner, base: dict[str, Any]) -> tuple[Any, Any, Any]:
+        """What a fresh-process trial sends back (a problem holds the world's client: it stays behind)."""
+        rec, _, result, metrics = self._run_trial(source, planner, base)
+        if result is not None:
+            result.extra = {k: v for k, v in result.extra.items() if _picklable(v)}
+        return rec, result, metrics
+
+    def _run_trial(
+        self, source: ProblemSource, planner: Planner, base: dict[str, Any]
+    ) -> tuple[dict[str, Any], ProblemAPI | None, Any, Any]:
         s = self.spec
         rec = dict(base)
         empty = dict.fromkeys(METRIC_FIELDS)
         rec.update(empty, **dict.fromkeys(EXECUTION_FIELDS))
+        rec.update(geometric_success=False, execution_failure=None, min_dense_manipulability=None)
         try:
             problem = source.problem(base["query"])
         except InvalidStateError as err:
@@ -271,9 +311,11 @@ class TrialRunner:
         budget = Budget(time_limit=s.time_limit, max_iterations=s.max_iterations, stop_at_first=s.stop_at_first)
         outcome = run_trial(planner, problem, budget, rng)
         rec.update(outcome_fields(outcome))
+        rec["geometric_success"] = rec["success"]
         result, metrics = outcome.result, None
         if outcome.success and result is not None and result.path is not None:
             path = np.asarray(result.path, float)
+            rec.update(self.executability(problem, path))
             try:
                 metrics = source.metrics(problem, path)
             except TowerbenchError as err:
@@ -286,6 +328,24 @@ class TrialRunner:
                 except TowerbenchError as err:  # e.g. TOPP-RA found no profile: the execution failed
                     rec.update(executed=False, execution_reason=f"parameterisation: {err}")
         return rec, problem, result, metrics
+
+    def executability(self, problem: ProblemAPI, path: np.ndarray) -> dict[str, Any]:
+        """Executable success of a geometric success: ``success``, ``execution_failure``, ``min_dense_manipulability``.
+
+        Problems without :meth:`~towerbench.problem.PlanningProblem.executability` (toy and plugin problems
+        with no arm) keep the geometric outcome.
+        """
+        check = getattr(problem, "executability", None)
+        if check is None:
+            return {}
+        # the planner's dense re-check has just checked collisions (exact checker, half the resolution)
+        verdict = check(path, threshold=self.spec.manipulability_threshold, check_collision=False)
+        return {
+            "success": bool(verdict.executable),
+            "execution_failure": verdict.reason,
+            # NaN (no dense path) is not JSON: null
+            "min_dense_manipulability": float(m) if math.isfinite(m := float(verdict.min_manipulability)) else None,
+        }
 
     # ------------------------------------------------------------------ the job
     def run(self) -> list[dict[str, Any]]:
@@ -342,11 +402,12 @@ class TrialRunner:
                 ) as bar:
                     for base in todo:
                         stop.check()
+                        started = _dt.datetime.now().astimezone()  # the MCAP timeline starts trials here
                         rec, problem, result, metrics = self.run_trial(source, cls(**params), base)
                         stop.check()  # a trial cut short by a signal is not a result
                         rec.update(
                             host=host,
-                            started_at=_dt.datetime.now().isoformat(timespec="seconds"),
+                            started_at=started.isoformat(timespec="milliseconds"),
                             recording=None if recorder is None else recording.name,  # type: ignore[union-attr]
                         )
                         rec = writer.append(rec)
@@ -400,14 +461,16 @@ class TrialRunner:
         return out
 
     def write_ompl_log(self, records: Sequence[dict[str, Any]]) -> Path:
-        """(Re)write the OMPL benchmark log of ``records`` atomically (a failed write keeps the old log)."""
+        """(Re)write the OMPL benchmark logs of ``records`` (one per query) atomically; returns their directory.
+
+        A failed write keeps the old logs.
+        """
         s = self.spec
         host = records[0]["host"] if records else host_info()
-        path = self.out_dir / OMPL_LOG_NAME
-        tmp = self.out_dir / f".{OMPL_LOG_NAME}.tmp"
+        path = self.out_dir / OMPL_LOG_DIR
         try:
-            ompl_log.write_log(
-                tmp,
+            ompl_log.write_logs(
+                path,
                 records,
                 experiment=f"towerbench-region{s.region}-{s.space}",
                 properties={
@@ -424,12 +487,8 @@ class TrialRunner:
                 setup=json.dumps(dataclasses.asdict(s), sort_keys=True, indent=1),
                 version=f"towerbench version {__version__}",
             )
-            os.replace(tmp, path)
         except OSError as err:
             raise _output_error(err) from err
-        finally:
-            if tmp.exists():
-                tmp.unlink()
         return path
 
     def write_summary(self, records: Sequence[dict[str, Any]]) -> str:

@@ -26,7 +26,15 @@ TRIAL_SCHEMA: dict[str, Any] = {
         "space": {"enum": ["task", "joint"]},
         "seed": {"type": "integer"},
         "run": {"type": "integer", "minimum": 0},
-        "success": {"type": "boolean"},
+        "success": {"type": "boolean"},  # executable success (geometric success and an executable dense path)
+        # the planner's exact path passed the dense exact re-check (the success of records before executability)
+        "geometric_success": {"type": ["boolean", "null"]},
+        # why a geometric success is not executable: discontinuous | collision | singular | branch_flip
+        "execution_failure": {"type": ["string", "null"]},
+        "min_dense_manipulability": _NUM,  # smallest manipulability over the dense path (absolute)
+        "manipulability_threshold": _NUM,  # the execution threshold, fraction of C_MAX
+        "split": {"enum": ["tuning", "test", None]},  # the screened query set's split (null: legacy frozen set)
+        "tower_variant": {"type": ["string", "null"]},  # held-out tower variant (null: the benchmark tower)
         "status": {"type": "string"},
         "time_s": {"type": "number", "minimum": 0},
         "first_solution_time_s": _NUM,

@@ -12,14 +12,22 @@ seeded and caught the same way wherever it runs:
   crashing plugin into a ``crash`` outcome instead of the end of a sweep.
 * :func:`warm_up` compiles (or loads from numba's cache) every compiled kernel before the first timed trial of a
   process, so compile time is never charged to a trial.
+* :func:`in_fresh_process` runs a trial in a forked copy of the process, for planners whose process-global
+  random state a seed cannot reset (``Planner.isolate_trials``: OMPL seeds its RNG once per process), so such a
+  trial's result does not depend on the trials that ran before it.
 """
 
 from __future__ import annotations
 
 import logging
+import os
+import pickle
+import resource
+import signal
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -30,6 +38,10 @@ from towerbench.problem_api import ProblemAPI
 log = logging.getLogger(__name__)
 
 _warmed = False
+#: The pid of the running :func:`in_fresh_process` child (signals are forwarded to it), else None.
+_child: list[int | None] = [None]
+
+T = TypeVar("T")
 
 
 def trial_seed(seed: int, region: int, query: int, run: int) -> tuple[int, np.random.Generator]:
@@ -72,6 +84,7 @@ class TrialOutcome:
         disagreements: Fast-vs-exact checker disagreements during the call (0 where not counted).
         progress: ``(time_s, best_cost)`` improvements (the result's, else those reported live).
         error: ``"Type: message"`` of a crash, else None.
+        memory_mb: Peak resident-memory increase over the call (MiB; see :func:`_memory_mark`).
     """
 
     status: str
@@ -83,10 +96,49 @@ class TrialOutcome:
     disagreements: int
     progress: list[list[float]] = field(default_factory=list)
     error: str | None = None
+    memory_mb: float | None = None
 
 
 def _counter(problem: ProblemAPI, name: str) -> int:
     return int(getattr(problem, name, 0) or 0)
+
+
+def _status_kb(field_name: str) -> int | None:
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith(field_name + ":"):
+                    return int(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _memory_mark() -> tuple[str, int]:
+    """Start a peak-RSS measurement: reset the kernel's high-water mark (VmHWM) to the current RSS.
+
+    Writing ``5`` to ``/proc/self/clear_refs`` resets VmHWM (Linux >= 4.0), so VmHWM after the call is the
+    call's own peak. Where that is not possible the process-lifetime ``ru_maxrss`` is used, which only shows
+    an increase when the trial sets a new process peak (a lower bound).
+    """
+    try:
+        with open("/proc/self/clear_refs", "w", encoding="ascii") as f:
+            f.write("5")
+        rss = _status_kb("VmRSS")
+        if rss is not None:
+            return "hwm", rss
+    except OSError:
+        pass
+    return "maxrss", int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+
+
+def _memory_mb(mark: tuple[str, int]) -> float:
+    """Peak resident-memory increase (MiB, OMPL's "MB") since :func:`_memory_mark`; never negative."""
+    kind, before = mark
+    peak = _status_kb("VmHWM") if kind == "hwm" else None
+    if peak is None:
+        peak = int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)  # kB on Linux
+    return max(0.0, (peak - before) / 1024.0)
 
 
 def run_trial(planner: Planner, problem: ProblemAPI, budget: Budget, rng: np.random.Generator) -> TrialOutcome:
@@ -105,6 +157,7 @@ def run_trial(planner: Planner, problem: ProblemAPI, budget: Budget, rng: np.ran
     live: list[list[float]] = []
     checks0, motions0 = _counter(problem, "n_config_checks"), _counter(problem, "n_motion_checks")
     disagree0 = _counter(problem, "n_disagreements")
+    mark = _memory_mark()  # before the clock starts: the reset is not charged to the trial
     t0 = time.perf_counter()
     try:
         result = planner.solve(problem, budget, rng, progress=lambda t, c: live.append([float(t), float(c)]))
@@ -128,6 +181,7 @@ def run_trial(planner: Planner, problem: ProblemAPI, budget: Budget, rng: np.ran
             disagreements=_counter(problem, "n_disagreements") - disagree0,
             progress=live,
             error=f"{type(err).__name__}: {err}",
+            memory_mb=_memory_mb(mark),
         )
     progress = [[float(t), float(c)] for t, c in result.progress] if result.progress else live
     return TrialOutcome(
@@ -139,6 +193,7 @@ def run_trial(planner: Planner, problem: ProblemAPI, budget: Budget, rng: np.ran
         motion_checks=_counter(problem, "n_motion_checks") - motions0,
         disagreements=_counter(problem, "n_disagreements") - disagree0,
         progress=progress,
+        memory_mb=_memory_mb(mark),
     )
 
 
@@ -158,4 +213,65 @@ def outcome_fields(outcome: TrialOutcome) -> dict[str, Any]:
         "planner_cost": None if res is None else res.cost,
         "checker_disagreements": outcome.disagreements,
         "error": outcome.error,
+        "memory_mb": outcome.memory_mb,
     }
+
+
+def can_fork() -> bool:
+    """Whether :func:`in_fresh_process` is available (POSIX ``fork``)."""
+    return hasattr(os, "fork")
+
+
+def forward_signal(signum: int) -> None:
+    """Pass a signal on to the running fresh-process trial, if any (its own handler cancels its deadline)."""
+    pid = _child[0]
+    if pid is not None:
+        try:
+            os.kill(pid, signum)
+        except ProcessLookupError:
+            pass
+
+
+def in_fresh_process(fn: Callable[[], T]) -> T:
+    """Run ``fn()`` in a forked child and return its (pickled) result; its exception is re-raised here.
+
+    The child is a copy of this process as it is now (world built, kernels compiled) and leaves through
+    ``os._exit``, so it never runs this process's ``finally`` blocks, flushes its buffers or closes its files.
+
+    Raises:
+        RuntimeError: The child died without a result (e.g. killed by a signal).
+    """
+    read_fd, write_fd = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child
+        code = 0
+        try:
+            os.close(read_fd)
+            try:
+                payload = pickle.dumps((True, fn()))
+            except BaseException as err:  # noqa: BLE001 - carried to the parent, which re-raises it
+                try:
+                    payload = pickle.dumps((False, err))
+                except Exception:
+                    payload = pickle.dumps((False, RuntimeError(f"{type(err).__name__}: {err}")))
+            with os.fdopen(write_fd, "wb") as fh:
+                fh.write(payload)
+        except BaseException:  # noqa: BLE001 - never return into the parent's code
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(write_fd)
+    _child[0] = pid
+    try:
+        with os.fdopen(read_fd, "rb") as fh:
+            data = fh.read()
+    finally:
+        _, status = os.waitpid(pid, 0)
+        _child[0] = None
+    if not data:
+        how = f"signal {signal.Signals(os.WTERMSIG(status)).name}" if os.WIFSIGNALED(status) else f"status {status}"
+        raise RuntimeError(f"the trial's process died without a result ({how})")
+    ok, value = pickle.loads(data)
+    if not ok:
+        raise value
+    return value

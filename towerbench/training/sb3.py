@@ -3,8 +3,14 @@
 The configuration is ``conf/train.yaml`` composed with Hydra's public compose API (``key=value`` overrides,
 ``+algo_kwargs.NAME=VALUE`` for any other constructor argument of the algorithm) and validated before
 anything is built. torch and stable-baselines3 (the ``rl`` extra) are imported only when training starts, so
-``--help`` and config errors work without them. Outputs in ``out``: ``model.zip``, ``eval.json``,
-``config.yaml``.
+``--help`` and config errors work without them.
+
+A run is what an SB3 user expects: ``n_envs`` training envs (``SubprocVecEnv`` or ``DummyVecEnv``), each
+wrapped in ``Monitor``; SB3's logger writing ``progress.csv`` (and TensorBoard event files when
+``tensorboard`` is installed); an ``EvalCallback`` that runs the deterministic policy once per held-out query
+every ``eval_freq`` steps (``evaluations.npz``: timesteps, returns, lengths, successes; ``best_model.zip``) and
+a ``CheckpointCallback`` (``checkpoints/model_<steps>_steps.zip``). Outputs in ``out``: those, ``monitor/``
+(per-env episode CSVs), ``model.zip``, ``eval.json`` (the final held-out evaluation) and ``config.yaml``.
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ ALGO_KEYS = ("learning_rate", "batch_size", "gamma", "learning_starts", "buffer_
 ON_POLICY_ONLY = ("n_steps",)
 OFF_POLICY_ONLY = ("learning_starts", "buffer_size")
 HELP_FLAGS = ("-h", "--help")
+VEC_ENVS = ("auto", "subproc", "dummy")
 
 USAGE = """usage: towerbench train [key=value ...] [+algo_kwargs.NAME=VALUE ...]
 
@@ -155,8 +162,14 @@ def validate_config(cfg: dict[str, Any]) -> None:
         raise ConfigError(f"unknown control_mode {cfg['control_mode']!r}; choose one of {', '.join(CONTROL_MODES)}")
     if cfg["reward_type"] is not None and cfg["reward_type"] not in REWARD_TYPES:
         raise ConfigError(f"unknown reward_type {cfg['reward_type']!r}; choose one of {', '.join(REWARD_TYPES)}")
-    for key in ("total_timesteps", "max_episode_steps", "eval_repeats", "n_sampled_goal"):
+    for key in ("total_timesteps", "max_episode_steps", "eval_repeats", "n_sampled_goal", "n_envs"):
         _require(_is_int(cfg[key]) and cfg[key] >= 1, key, "a positive integer", cfg[key])
+    for key in ("eval_freq", "checkpoint_freq"):
+        _require(_is_int(cfg[key]) and cfg[key] >= 0, key, "a non-negative integer (0: off)", cfg[key])
+    if cfg["vec_env"] not in VEC_ENVS:
+        raise ConfigError(f"unknown vec_env {cfg['vec_env']!r}; choose one of {', '.join(VEC_ENVS)}")
+    if cfg["collision"] not in ("fast", "exact"):
+        raise ConfigError(f"unknown collision {cfg['collision']!r}; choose one of fast, exact")
     _require(_is_int(cfg["seed"]) and cfg["seed"] >= 0, "seed", "a non-negative integer", cfg["seed"])
     _require(_is_number(cfg["margin"]) and cfg["margin"] >= 0, "margin", "a finite number >= 0 (m)", cfg["margin"])
     for key in ("her", "progress"):
@@ -189,6 +202,7 @@ def _env_kwargs(cfg: dict[str, Any], queries: str) -> dict[str, Any]:
         "region": cfg["region"],
         "control_mode": cfg["control_mode"],
         "margin": float(cfg["margin"]),
+        "collision": cfg["collision"],
         "queries": queries,
         "max_episode_steps": int(cfg["max_episode_steps"]),
     }
@@ -316,14 +330,107 @@ def evaluate(model: Any, cfg: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def _query_cycle(env: Any) -> Any:
+    """``env`` wrapped so that its resets without ``options["query"]`` walk its query pool in order.
+
+    SB3's ``evaluate_policy`` resets without options (the VecEnv auto-resets at episode end), so an eval env
+    drawing queries at random would evaluate some held-out queries twice and others never; wrapped,
+    ``len(queries)`` consecutive episodes cover every query once, whatever the starting offset.
+    """
+    import gymnasium as gym
+
+    class QueryCycle(gym.Wrapper):  # type: ignore[type-arg]
+        def __init__(self, inner: Any) -> None:
+            super().__init__(inner)
+            self._next = 0
+
+        def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+            options = dict(options or {})
+            if options.get("query") is None:
+                options["query"] = self._next
+                self._next = (self._next + 1) % len(self.env.unwrapped.queries)
+            return self.env.reset(seed=seed, options=options)
+
+    return QueryCycle(env)
+
+
+def _make_env_fn(cfg: dict[str, Any], queries: str, cycle: bool = False) -> Any:
+    """A picklable-by-cloudpickle factory of one env for ``cfg`` (``SubprocVecEnv`` builds it in a worker)."""
+    env_kwargs = _env_kwargs(cfg, queries)
+
+    def make() -> Any:
+        import gymnasium as gym
+
+        import towerbench  # noqa: F401  (registers the envs in a fresh worker process)
+
+        env = gym.make(cfg["env"], **env_kwargs)
+        return _query_cycle(env) if cycle else env
+
+    return make
+
+
+def _vec_env_class(cfg: dict[str, Any]) -> Any:
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    kind = cfg["vec_env"]
+    if kind == "auto":
+        kind = "subproc" if int(cfg["n_envs"]) > 1 else "dummy"
+    return SubprocVecEnv if kind == "subproc" else DummyVecEnv
+
+
+def _logger(out: Path, verbose: int) -> tuple[Any, list[str]]:
+    """SB3's logger into ``out``: CSV always, TensorBoard when installed, stdout with ``verbose >= 1``."""
+    import importlib.util
+
+    from stable_baselines3.common.logger import configure
+
+    formats = ["csv"]
+    if importlib.util.find_spec("tensorboard") is not None:
+        formats.append("tensorboard")
+    if verbose >= 1:
+        formats.append("stdout")
+    return configure(str(out), formats), formats
+
+
+def _callbacks(cfg: dict[str, Any], out: Path, eval_env: Any, n_eval: int) -> list[Any]:
+    """Progress bar, ``EvalCallback`` on the held-out queries and ``CheckpointCallback`` (frequencies in env steps)."""
+    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+
+    n_envs = int(cfg["n_envs"])
+    callbacks: list[Any] = []
+    if cfg["progress"]:
+        callbacks.append(_progress_callback(int(cfg["total_timesteps"])))
+    if eval_env is not None:
+        callbacks.append(
+            EvalCallback(
+                eval_env,
+                n_eval_episodes=n_eval,
+                eval_freq=max(int(cfg["eval_freq"]) // n_envs, 1),
+                log_path=str(out),
+                best_model_save_path=str(out),
+                deterministic=True,
+                verbose=0,
+            )
+        )
+    if int(cfg["checkpoint_freq"]) > 0:
+        callbacks.append(
+            CheckpointCallback(
+                save_freq=max(int(cfg["checkpoint_freq"]) // n_envs, 1),
+                save_path=str(out / "checkpoints"),
+                name_prefix="model",
+            )
+        )
+    return callbacks
+
+
 def train(cfg: dict[str, Any]) -> dict[str, Any]:
-    """Train, save ``model.zip`` and ``eval.json`` into ``cfg["out"]``; return the evaluation summary.
+    """Train with SB3's logger, Monitor, EvalCallback and checkpoints in ``cfg["out"]``; return the final summary.
 
     Raises:
-        ConfigError: The ``rl`` extra is missing, or the algorithm rejects the settings.
+        ConfigError: The ``rl`` extra is missing, the output directory cannot be made, or the algorithm rejects
+            the settings.
     """
     try:
-        import gymnasium as gym
         import torch
         from stable_baselines3.common.env_util import make_vec_env
         from stable_baselines3.common.utils import set_random_seed
@@ -332,6 +439,7 @@ def train(cfg: dict[str, Any]) -> dict[str, Any]:
     from omegaconf import OmegaConf
 
     import towerbench  # noqa: F401  (registers the envs)
+    from towerbench.envs.tower_arm import resolve_queries
 
     torch.set_num_threads(1)
     set_random_seed(int(cfg["seed"]))
@@ -342,22 +450,37 @@ def train(cfg: dict[str, Any]) -> dict[str, Any]:
         raise ConfigError(f"cannot create the output directory out={cfg['out']!r}: {err.strerror}") from err
     OmegaConf.save(OmegaConf.create(cfg), out / "config.yaml")
 
-    env_kwargs = _env_kwargs(cfg, cfg["train_queries"])
-    max_steps = env_kwargs.pop("max_episode_steps")
+    n_envs = int(cfg["n_envs"])
     venv = make_vec_env(
-        lambda: gym.make(cfg["env"], max_episode_steps=max_steps, **env_kwargs),
-        n_envs=1,
+        _make_env_fn(cfg, cfg["train_queries"]),
+        n_envs=n_envs,
         seed=int(cfg["seed"]),
+        monitor_dir=str(out / "monitor"),
+        vec_env_cls=_vec_env_class(cfg),
+        monitor_kwargs={"info_keywords": ("is_success",)},
     )
+    eval_env = None
     try:
+        if int(cfg["eval_freq"]) > 0:
+            eval_env = make_vec_env(
+                _make_env_fn(cfg, cfg["eval_queries"], cycle=True),
+                n_envs=1,
+                seed=int(cfg["seed"]) + 10_007,
+                vec_env_cls=_vec_env_class(cfg),  # the train env's class: EvalCallback warns otherwise
+            )
+        n_eval = len(resolve_queries(cfg["region"], cfg["eval_queries"])) * int(cfg["eval_repeats"])
         model = build_model(cfg, venv)
-        callback = _progress_callback(int(cfg["total_timesteps"])) if cfg["progress"] else None
+        logger, formats = _logger(out, int(getattr(model, "verbose", 0)))
+        model.set_logger(logger)
+        callbacks = _callbacks(cfg, out, eval_env, n_eval)
         t0 = time.perf_counter()
-        model.learn(total_timesteps=int(cfg["total_timesteps"]), callback=callback)
+        model.learn(total_timesteps=int(cfg["total_timesteps"]), callback=callbacks or None)
         train_s = time.perf_counter() - t0
         model.save(out / "model.zip")
     finally:
         venv.close()
+        if eval_env is not None:
+            eval_env.close()
     t1 = time.perf_counter()
     result = evaluate(model, cfg)
     summary = {
@@ -367,11 +490,15 @@ def train(cfg: dict[str, Any]) -> dict[str, Any]:
         "seed": int(cfg["seed"]),
         "control_mode": cfg["control_mode"],
         "reward_type": cfg.get("reward_type"),
+        "her": bool(cfg["her"] and cfg["algo"] in OFF_POLICY and cfg["env"] == "TowerArmGoal-v0"),
+        "n_envs": n_envs,
         "total_timesteps": int(cfg["total_timesteps"]),
+        "timesteps_done": int(model.num_timesteps),
         "train_time_s": train_s,
-        "train_steps_per_s": int(cfg["total_timesteps"]) / max(train_s, 1e-9),
+        "train_steps_per_s": int(model.num_timesteps) / max(train_s, 1e-9),
         "eval_time_s": time.perf_counter() - t1,
         "eval_queries": cfg["eval_queries"],
+        "log_formats": formats,
         "torch_version": torch.__version__,
         **result,
     }

@@ -1,0 +1,111 @@
+"""Throughput of the Gymnasium envs as an RL user measures it: random-action steps per second, one process.
+
+``python -m towerbench.training.env_speed`` (or ``pytest -m bench tests/test_env_speed.py -s``) times
+``TowerArm-v0`` and, when ``panda-gym`` is installed, ``PandaReach-v3`` (PyBullet too) side by side:
+repeats alternate between the envs so that both see the same machine load, and the medians and their ratio
+are printed. ``--vector`` also times ``gym.make_vec(..., vectorization_mode="async")`` with 1, 2, … workers.
+Episode resets are part of the timed loop (as in training); env construction and a warm-up are not.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import statistics
+import time
+from collections.abc import Sequence
+from typing import Any
+
+
+def steps_per_s(env: Any, steps: int, seed: int = 0, warmup: int = 100) -> float:
+    """Random-action steps per second of a made env (resetting at episode end)."""
+    env.action_space.seed(seed)
+    env.reset(seed=seed)
+    for _ in range(warmup):
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            env.reset()
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            env.reset()
+    return steps / (time.perf_counter() - t0)
+
+
+def vector_steps_per_s(env_id: str, num_envs: int, steps: int, seed: int = 0, **kwargs: Any) -> float:
+    """Env steps per second (all workers together) of ``gym.make_vec(env_id, num_envs, "async")``."""
+    import gymnasium as gym
+
+    venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="async", **kwargs)
+    try:
+        venv.action_space.seed(seed)
+        venv.reset(seed=seed)
+        for _ in range(20):
+            venv.step(venv.action_space.sample())  # autoreset: no manual reset needed
+        n = max(1, steps // num_envs)
+        t0 = time.perf_counter()
+        for _ in range(n):
+            venv.step(venv.action_space.sample())
+        return n * num_envs / (time.perf_counter() - t0)
+    finally:
+        venv.close()
+
+
+def side_by_side(steps: int = 2000, repeats: int = 5, region: int = 2) -> dict[str, Any]:
+    """Median steps/s of TowerArm-v0 and (if installed) PandaReach-v3 over alternating repeats, and the ratio."""
+    import gymnasium as gym
+
+    import towerbench  # noqa: F401  (registers the envs)
+
+    envs = {"TowerArm-v0": gym.make("TowerArm-v0", region=region)}
+    if importlib.util.find_spec("panda_gym") is not None:
+        import panda_gym  # noqa: F401  (registers PandaReach-v3)
+
+        envs["PandaReach-v3"] = gym.make("PandaReach-v3")
+    rates: dict[str, list[float]] = {k: [] for k in envs}
+    try:
+        for r in range(repeats):
+            for name, env in envs.items():
+                rates[name].append(steps_per_s(env, steps, seed=r))
+    finally:
+        for env in envs.values():
+            env.close()
+    out: dict[str, Any] = {"steps": steps, "repeats": repeats, "region": region, "rates": rates}
+    out["median"] = {k: statistics.median(v) for k, v in rates.items()}
+    if "PandaReach-v3" in out["median"]:
+        out["ratio"] = out["median"]["TowerArm-v0"] / out["median"]["PandaReach-v3"]
+    return out
+
+
+def format_result(res: dict[str, Any]) -> str:
+    """Human-readable lines of :func:`side_by_side`'s result."""
+    lines = [f"random actions, {res['steps']} steps x {res['repeats']} alternating repeats, one process:"]
+    for name, rates in res["rates"].items():
+        lines.append(
+            f"  {name:14s} median {res['median'][name]:7.0f} steps/s  (repeats: {', '.join(f'{r:.0f}' for r in rates)})"
+        )
+    if "ratio" in res:
+        lines.append(f"  ratio TowerArm-v0 / PandaReach-v3: {res['ratio']:.2f}x")
+    else:
+        lines.append("  PandaReach-v3 not measured: panda-gym is not installed (pip install panda-gym==3.0.7)")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Print the side-by-side throughput (and the async vector scaling with ``--vector``)."""
+    parser = argparse.ArgumentParser(prog="python -m towerbench.training.env_speed", description=__doc__)
+    parser.add_argument("--steps", type=int, default=2000)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--region", type=int, default=2)
+    parser.add_argument("--vector", type=int, nargs="*", default=None, help="async worker counts, e.g. 1 2")
+    args = parser.parse_args(argv)
+    print(format_result(side_by_side(args.steps, args.repeats, args.region)))  # noqa: T201  (a CLI's output)
+    for n in args.vector or []:
+        rate = vector_steps_per_s("TowerArm-v0", n, args.steps, region=args.region)
+        print(f"  TowerArm-v0 make_vec async, {n} workers: {rate:7.0f} env steps/s")  # noqa: T201
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
