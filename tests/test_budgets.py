@@ -7,7 +7,7 @@ from typing import Any
 
 import pytest
 
-from towerbench.bench import budgets, leaderboard_tables
+from towerbench.bench import budgets, leaderboard_pages
 from towerbench.bench.variants import Variant
 
 
@@ -91,8 +91,8 @@ def test_rendered_table_caption_names_the_readings() -> None:
     prm = [dict(t, planner="ompl_prm_star") for t in TRIALS]
     # one row per planner (D's shorter limit would make it a row of its own in the leaderboard)
     groups = {Variant("bbirrt", "task", "{}"): TRIALS, Variant("ompl_prm_star", "task", "{}"): prm}
-    rows = leaderboard_tables.budget_rows(groups, (0.01, 1.0))
-    text = "\n".join(leaderboard_tables.render_budget_markdown(rows, (0.01, 1.0)))
+    rows = leaderboard_pages.budget_rows(groups, (0.01, 1.0))
+    text = "\n".join(leaderboard_pages.render_budget_markdown(rows, (0.01, 1.0)))
     bbi = next(ln for ln in text.splitlines() if ln.startswith("| BBI-RRT* Connect"))
     cells = [c.strip() for c in bbi.strip("|").split("|")]
     assert cells[1:7] == ["4", "0.012", "25", "60.00 (1/2 q)", "67 (3/4 cover)", "35.00"]

@@ -474,3 +474,60 @@ def test_the_committed_leaderboard_regenerates_byte_identically(tmp_path: Path) 
         got, committed = (out / name).read_bytes(), (REPO / "leaderboard" / name).read_bytes()
         diff = difflib.unified_diff(committed.decode().splitlines(), got.decode().splitlines(), lineterm="", n=0)
         assert got == committed, f"{name} differs from the committed file:\n" + "\n".join(list(diff)[:20])
+
+
+# --------------------------------------------------------------------------- results from many machines
+def cluster_results(root: Path, commits: dict[str, dict[str, Any]]) -> None:
+    """One job dir per (host, commit): ``{hostname: {code_commit, code_dirty}}``, 6 trials each."""
+    rng = np.random.default_rng(16)
+    for i, (host, code) in enumerate(commits.items()):
+        recs = sweep_records(rng, "bbirrt", {"eta": 0.05}, **code, job=i)
+        for r in recs:
+            r.pop("job")
+            r["host"] = {**r["host"], "hostname": host}
+        write_results(root / f"{i}_bbirrt_region2" / "results.jsonl", recs)
+
+
+def test_leaderboard_names_the_hosts_and_commits_it_merged(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    c = "c" * 40
+    jobs = {"node-b": {"code_commit": c, "code_dirty": False}, "node-a": {"code_commit": c, "code_dirty": True}}
+    cluster_results(tmp_path / "sweep", jobs)
+    args = ["leaderboard", f"results={tmp_path / 'sweep'}", f"out={tmp_path / 'o'}", "plots=false", "site=false"]
+    with caplog.at_level("INFO", logger="towerbench.bench.leaderboard"):
+        assert cli_main([*args, "n_boot=50"]) == 0
+    (line,) = [r.getMessage() for r in caplog.records if r.getMessage().startswith("merging")]
+    assert line == (
+        "merging 12 trials from 2 results.jsonl files; hosts: node-a, node-b; "
+        f"commits: {c[:12]} (6 trials), {c[:12]}+dirty (6 trials)"
+    )
+    loaded = data.load_results(tmp_path / "sweep")
+    assert [h["hostname"] for h in data.hosts(loaded.records)] == ["node-a", "node-b"]
+    assert "Machine: cores=2, cpu=Test CPU @ 3 GHz, hostname=node-a" in (tmp_path / "o" / "index.md").read_text()
+
+
+def test_results_of_several_commits_are_refused_unless_asked(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    jobs = {
+        "node-a": {"code_commit": "a" * 40, "code_dirty": False},
+        "node-b": {"code_commit": "b" * 40, "code_dirty": False},
+        "node-c": {},  # written before records carried the commit: "unknown"
+    }
+    cluster_results(tmp_path / "sweep", jobs)
+    args = ["leaderboard", f"results={tmp_path / 'sweep'}", f"out={tmp_path / 'o'}", "plots=false", "site=false"]
+    assert cli_main([*args, "n_boot=50"]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line == (
+        f"towerbench: error: results from 3 code commits ({'a' * 12}, {'b' * 12}, unknown); "
+        "pass mixed_commits=true to merge them"
+    )
+    assert not (tmp_path / "o").exists()  # refused before anything was written
+    assert cli_main([*args, "n_boot=50", "mixed_commits=maybe"]) == 2
+    assert cli_main([*args, "n_boot=50", "mixed_commits=true"]) == 0
+    assert len(read_csv(tmp_path / "o" / "region2.csv")) == 3  # one row per commit
+
+
+def test_one_commit_or_none_recorded_is_not_mixed() -> None:
+    data.check_commits([{"code_commit": "a" * 40, "code_dirty": True}, {"code_commit": "a" * 40}])
+    data.check_commits([{}, {"code_commit": None}])  # older records: one group, "unknown"
+    with pytest.raises(ConfigError, match=r"2 code commits \(aaaaaaaaaaaa, unknown\)"):
+        data.check_commits([{"code_commit": "a" * 40}, {}])
+    data.check_commits([{"code_commit": "a" * 40}, {}], mixed_commits=True)

@@ -149,3 +149,18 @@ def test_memory_is_the_peak_increase_over_the_call() -> None:
     peak = trial._memory_mb(mark)
     assert 30.0 <= peak <= 200.0  # freed before the reading: only a peak measure sees it
     assert trial._memory_mb(trial._memory_mark()) < 30.0  # a fresh mark does not carry the old peak
+
+
+def test_planner_arena_progress_plot_draws(tmp_path: Path) -> None:
+    """Planner Arena's progress page smooths ``best cost`` over time with loess (span 0.1); the periodic
+    samples give it a grid to fit (event rows, a few per run, made it fail on small databases)."""
+    pa = pytest.importorskip("plannerarena.database", reason="plannerarena 1.0.1 not installed")
+    p9 = pytest.importorskip("plotnine")
+    recs = [record(p, 0, r, 50.0, time_s=1.0 + 0.1 * r) for p in ("bbirrt", "ompl_rrt_connect") for r in range(2)]
+    data = pa.load_database(str(to_db(write_logs(tmp_path / "o", recs, experiment="e"), tmp_path / "p.db")))
+    df = data["progress"].join(data["runs"].select(["id", "planner"]), left_on="runid", right_on="id")
+    # the plot of plannerarena/progress.py, as the app builds it
+    plot = p9.ggplot(df, p9.aes(x="time", y="best cost", color="planner", fill="planner")) + p9.geom_smooth(
+        na_rm=True, method="loess", span=0.1, se=False
+    )
+    plot.draw()

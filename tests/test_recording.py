@@ -19,6 +19,8 @@ from mcap.reader import make_reader
 from scipy.spatial.transform import Rotation
 
 from towerbench.bench import recording as rec
+from towerbench.bench import recording_messages as rmsg
+from towerbench.bench import recording_robot as rrobot
 from towerbench.planner import PlanResult, Status
 
 
@@ -170,7 +172,7 @@ def test_round_trip_counts_schemas_and_geometry(tmp_path: Path) -> None:
     assert tower["cubes"][1]["pose"]["orientation"]["y"] == pytest.approx(0.3826834)
     assert tower["cylinders"][0]["size"] == pytest.approx({"x": 0.016, "y": 0.016, "z": 0.03})
     tf = by[rec.TOPIC_TF][0][1]["transforms"][0]  # the scene's static frames: world -> base_link here
-    assert (tf["parent_frame_id"], tf["child_frame_id"]) == (rec.WORLD_FRAME, rec.BASE_FRAME)
+    assert (tf["parent_frame_id"], tf["child_frame_id"]) == (rmsg.WORLD_FRAME, rec.BASE_FRAME)
     q = [tf["rotation"][k] for k in "xyzw"]
     assert np.allclose(Rotation.from_quat(q).as_matrix(), base_pose()[:3, :3])
     assert [tf["translation"][k] for k in "xyz"] == pytest.approx([0.3, -0.2, 1.1])
@@ -413,7 +415,7 @@ def test_trials_start_at_their_wall_clock_start_and_never_overlap(tmp_path: Path
     assert min(ns for _, _, ns, _ in msgs) == real[0]  # the scene rides with the first trial: no 1970, no gap
     # playback at most PLAYBACK_HZ, always including the last row
     play = [ns for t, _, ns, _ in msgs if t == rec.TOPIC_JOINTS and real[2] + 250_000_000 <= ns]
-    assert np.diff(play).min() >= 1e9 / rec.PLAYBACK_HZ * 0.99
+    assert np.diff(play).min() >= 1e9 / rrobot.PLAYBACK_HZ * 0.99
     last = next(p for t, _, ns, p in reversed(msgs) if t == rec.TOPIC_JOINTS)
     assert last["position"] == pytest.approx(q[-1])
 
@@ -442,7 +444,7 @@ def test_recorded_frames_compose_to_the_tool_tip_and_the_robot_is_drawn_in_them(
             frames[tf["child_frame_id"]] = (tf["parent_frame_id"], t)
         if "tool" in frames:
             pose, child = np.eye(4), "tool"
-            while child != rec.WORLD_FRAME:
+            while child != rmsg.WORLD_FRAME:
                 parent, t = frames[child]
                 pose, child = t @ pose, parent
             tips.append(pose)

@@ -137,7 +137,9 @@ def test_site_files_and_embedded_data(board: tuple[Path, Path, list[dict[str, An
     assert (out / "site" / "site.js").read_text() == site.asset_text("site.js")
     d = page_data(out / "site" / "index.html")
     assert [s["id"] for s in d["sections"]] == ["region1", "region2", "named"]
-    assert d["claims"] is None  # no claims table given: nothing shown, no placeholder
+    # the leaderboard passes the claims it generated from these records (verdicts, not placeholders)
+    assert d["claims"]["columns"] == ["claim", "where", "paper", "ours", "verdict", "reason"]
+    assert {row[4] for row in d["claims"]["rows"]} <= {"holds", "does not hold", "not testable here"}
     assert len(d["trials"]) == len(recs)
     assert sorted(t["trial_id"] for t in d["trials"]) == sorted(data.trial_id(r) for r in recs)
     assert d["provenance"]["command"] == COMMAND and d["provenance"]["trials"] == len(recs)
@@ -309,7 +311,7 @@ def test_browser_sorts_filters_and_opens_a_trial(
     rows = d["sections"][0]["tables"][0]["rows"]
     table = "#region1 table.summary"
     assert _labels(browser, table) == [r["label"] for r in rows]  # leaderboard order before any click
-    assert browser.find_elements(By.ID, "claims") == []
+    assert len(browser.find_elements(By.CSS_SELECTOR, "#claims tbody tr")) == len(d["claims"]["rows"])
     # numeric sort (as text, "10.5…" would come before "2.25…"), then the other way round
     assert _click_header(browser, table, "time_mean_s") == "ascending"
     up = _labels(browser, table)

@@ -197,3 +197,37 @@ def test_train_goal_env_with_her(tmp_path: Path) -> None:
     assert rc == 0
     ev = json.loads((out / "eval.json").read_text())
     assert ev["env"] == "TowerArmGoal-v0" and (out / "model.zip").is_file()
+
+
+def test_baselines_report_lists_exactly_the_finished_runs(tmp_path: Path) -> None:
+    """The baselines report is built from run directories: curves per evaluation, a table row per baseline."""
+    from towerbench.training.baselines import BASELINES, report, run_overrides
+
+    runs = tmp_path / "runs"
+    for seed, succ in ((0, [[0, 0], [1, 0]]), (1, [[0, 1], [1, 1]])):
+        run = runs / "sac" / f"seed{seed}"
+        run.mkdir(parents=True)
+        np.savez(
+            run / "evaluations.npz", timesteps=np.array([100, 200]), results=np.zeros((2, 2)),
+            ep_lengths=np.full((2, 2), 50), successes=np.array(succ, bool),
+        )  # fmt: skip
+        summary = {
+            "env": "TowerArm-v0", "reward_type": None, "timesteps_done": 200, "success_rate": succ[-1][0] / 2 + 0.25,
+            "collision_rate": 0.0, "mean_final_distance": 0.1, "n_episodes": 2, "train_time_s": 10.0,
+            "train_steps_per_s": 20.0,
+        }  # fmt: skip
+        (run / "eval.json").write_text(json.dumps(summary))
+    (runs / "ppo" / "seed0").mkdir(parents=True)  # unfinished: no eval.json, not reported
+    out = tmp_path / "report"
+    finals = report(runs, out, "cmd")
+    assert [(r["baseline"], r["seed"]) for r in finals] == [("sac", 0), ("sac", 1)]
+    curves = (out / "curves.csv").read_text().splitlines()
+    assert curves[0] == "baseline,seed,timesteps,success_rate,mean_return,mean_length" and len(curves) == 5
+    assert curves[2].startswith("sac,0,200,0.5,")
+    table = (out / "README.md").read_text()
+    assert "| sac | TowerArm-v0 (dense) | 0, 1 | 200 | 75.0 % ± 0.0 |" in table
+    assert "| ppo | — | 0 (not run) |" in table and (out / "learning_curves.png").stat().st_size > 1000
+    assert set(BASELINES) == {"ppo", "sac", "sac_her"}
+    over = run_overrides("sac_her", 2, 5000, 1000, tmp_path / "x")
+    cfg = compose_config(over)
+    assert cfg["env"] == "TowerArmGoal-v0" and cfg["her"] and cfg["seed"] == 2 and cfg["eval_queries"] == "test"

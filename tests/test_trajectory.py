@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from towerbench.bench import recording as rec
+from towerbench.bench import recording_messages as rmsg
 from towerbench.bench.schema import TRIAL_SCHEMA
 
 PLANNERS = (("ompl_rrt_connect", False), ("bbirrt", True))
@@ -140,7 +141,7 @@ def test_timing_is_toppra_where_executed_and_constant_speed_otherwise(run_dir: P
 def compose(frames: dict[str, tuple[str, np.ndarray]], child: str) -> np.ndarray:
     """World pose of ``child`` from the latest ``child -> (parent, pose in parent)`` of each frame."""
     pose = np.eye(4)
-    while child != rec.WORLD_FRAME:
+    while child != rmsg.WORLD_FRAME:
         parent, t = frames[child]
         pose = t @ pose
         child = parent

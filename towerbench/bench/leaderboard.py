@@ -36,19 +36,19 @@ import numpy as np
 
 from towerbench.bench import stats
 from towerbench.bench.leaderboard_data import (
+    RESULTS_NAME,
     Groups,
     Record,
+    check_commits,
+    commits,
     group_trials,
+    hosts,
     load_results,
     space_rank,
     successful_costs,
 )
-from towerbench.bench.leaderboard_tables import (
-    region_rows,
-    render_csv,
-    render_index,
-    render_region_markdown,
-)
+from towerbench.bench.leaderboard_pages import claim_items, render_index, render_region_markdown
+from towerbench.bench.leaderboard_tables import named_rows, region_rows, render_csv
 from towerbench.bench.site import write_site
 from towerbench.bench.variants import Variant, variant_suffixes
 from towerbench.errors import ConfigError
@@ -157,6 +157,7 @@ def write_leaderboard(
     n_boot: int = stats.N_BOOTSTRAP,
     command: str | None = None,
     site: bool = True,
+    mixed_commits: bool = False,
 ) -> list[Path]:
     """Generate the leaderboard files from the results under ``results_dir`` into ``out_dir``.
 
@@ -167,13 +168,26 @@ def write_leaderboard(
         n_boot: Bootstrap resamples per confidence interval.
         command: The generation command recorded in the provenance (default: the equivalent CLI call).
         site: Also write the static web page ``out_dir/site/index.html`` (:mod:`towerbench.bench.site`).
+        mixed_commits: Merge results from different ``code_commit`` values (refused by default).
 
     Returns:
         The written files, in writing order.
+
+    Raises:
+        ConfigError: A bad argument, no results, or results from several commits without ``mixed_commits``.
     """
     if n_boot < 1:
         raise ConfigError(f"n_boot must be a positive integer, got {n_boot}")
     loaded = load_results(results_dir)
+    check_commits(loaded.records, mixed_commits=mixed_commits)
+    log.info(
+        "merging %d trials from %d %s files; hosts: %s; commits: %s",
+        len(loaded.records),
+        len(loaded.files),
+        RESULTS_NAME,
+        ", ".join(str(h.get("hostname", "?")) for h in hosts(loaded.records)),
+        ", ".join(f"{c} ({n} trials)" for c, n in commits(loaded.records).items()),
+    )
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if command is None:
@@ -181,6 +195,7 @@ def write_leaderboard(
         command += "" if make_plots else " plots=false"
         command += "" if n_boot == stats.N_BOOTSTRAP else f" n_boot={n_boot}"
         command += "" if site else " site=false"
+        command += " mixed_commits=true" if mixed_commits else ""
     grouped = group_trials(loaded.records)
     written: list[Path] = []
     all_rows: list[Record] = []
@@ -214,30 +229,41 @@ def write_leaderboard(
             n_boot=n_boot,
             command=command,
             profile=manipulability_profile,
+            claims=claim_items(loaded.records, named_rows(loaded.records, n_boot=1))[0],
         )
     return written
 
 
 def leaderboard_main(argv: Sequence[str]) -> int:
-    """``towerbench leaderboard results=DIR [out=DIR] [plots=true] [n_boot=2000] [site=true]``; returns the status."""
+    """``towerbench leaderboard results=DIR [out=DIR] [plots=true] [n_boot=2000] [site=true] [mixed_commits=false]``.
+
+    Returns:
+        The exit status (0).
+    """
     from towerbench.args import parse_overrides
 
-    o = parse_overrides(
-        argv, {"results": None, "out": "leaderboard", "plots": True, "n_boot": stats.N_BOOTSTRAP, "site": True}
-    )
+    defaults = {"results": None, "out": "leaderboard", "plots": True, "n_boot": stats.N_BOOTSTRAP, "site": True}
+    o = parse_overrides(argv, {**defaults, "mixed_commits": False})
     if o["results"] is None:
         raise ConfigError("missing required key: results=<directory with results.jsonl files>")
     if not isinstance(o["plots"], bool):
         raise ConfigError(f"plots must be true or false, got {o['plots']!r}")
-    if not isinstance(o["site"], bool):
-        raise ConfigError(f"site must be true or false, got {o['site']!r}")
+    for key in ("site", "mixed_commits"):
+        if not isinstance(o[key], bool):
+            raise ConfigError(f"{key} must be true or false, got {o[key]!r}")
     try:
         n_boot = int(o["n_boot"])
     except (TypeError, ValueError) as err:
         raise ConfigError(f"n_boot must be an integer, got {o['n_boot']!r}") from err
     command = "towerbench leaderboard " + " ".join(argv)
     files = write_leaderboard(
-        str(o["results"]), str(o["out"]), make_plots=o["plots"], n_boot=n_boot, command=command, site=o["site"]
+        str(o["results"]),
+        str(o["out"]),
+        make_plots=o["plots"],
+        n_boot=n_boot,
+        command=command,
+        site=o["site"],
+        mixed_commits=o["mixed_commits"],
     )
     log.info("wrote %d files to %s", len(files), o["out"])
     return 0

@@ -12,6 +12,7 @@ all kept and land in different rows (:mod:`towerbench.bench.variants`).
 from __future__ import annotations
 
 import hashlib
+import json
 import logging
 from collections import defaultdict
 from collections.abc import Iterable
@@ -122,6 +123,40 @@ def load_results(results_dir: str | Path) -> LoadedResults:
     if not out.records:
         raise ConfigError(f"no valid trial records in any {RESULTS_NAME} under {str(root)!r}")
     return out
+
+
+def hosts(records: Iterable[Record]) -> list[dict[str, Any]]:
+    """The distinct machines (the records' ``host``) the trials ran on, sorted by hostname, then the rest."""
+    seen = {json.dumps(r.get("host") or {}, sort_keys=True, default=str) for r in records}
+    return sorted((json.loads(h) for h in seen), key=lambda h: (str(h.get("hostname", "")), json.dumps(h)))
+
+
+def commit_label(record: Record) -> str:
+    """The code a trial ran: its ``code_commit`` (12 digits) plus ``+dirty``, or ``unknown`` (older records)."""
+    commit = record.get("code_commit")
+    if not commit:
+        return "unknown"
+    return commit[:12] + ("+dirty" if record.get("code_dirty") else "")
+
+
+def commits(records: Iterable[Record]) -> dict[str, int]:
+    """Trials per :func:`commit_label`, sorted by label."""
+    counts: dict[str, int] = defaultdict(int)
+    for r in records:
+        counts[commit_label(r)] += 1
+    return dict(sorted(counts.items()))
+
+
+def check_commits(records: Iterable[Record], *, mixed_commits: bool = False) -> None:
+    """Refuse trials from more than one ``code_commit`` (a missing commit is one group, ``unknown``).
+
+    Raises:
+        ConfigError: Several commits and not ``mixed_commits``; the message lists them.
+    """
+    found = sorted({r.get("code_commit") or "unknown" for r in records})
+    if len(found) > 1 and not mixed_commits:
+        listed = ", ".join(c if c == "unknown" else c[:12] for c in found)
+        raise ConfigError(f"results from {len(found)} code commits ({listed}); pass mixed_commits=true to merge them")
 
 
 def _sorted_groups(groups: Groups) -> Groups:

@@ -53,7 +53,6 @@ Foxglove layout ``docs/foxglove_layout.json`` opens the 3D panel on these topics
 
 from __future__ import annotations
 
-import datetime as _dt
 import json
 import logging
 import re
@@ -82,7 +81,6 @@ from towerbench.bench.recording_messages import (
     TOPIC_TF,
     TOPIC_TOWER,
     TOPIC_TREES,
-    WORLD_FRAME,
     frame_transform,
     jsonable,
     line_primitive,
@@ -93,13 +91,20 @@ from towerbench.bench.recording_messages import (
     time_msg,
     vec3,
 )
+from towerbench.bench.recording_robot import (
+    arm_frames,
+    first_given,
+    playback_indices,
+    robot_entities,
+    start_ns,
+    static_frames,
+    trial_trajectory,
+)
 
 log = logging.getLogger(__name__)
 
 #: Log time of the first trial that has no wall-clock start (2000-01-01T00:00:00Z), in ns.
 EPOCH_NS = 946_684_800_000_000_000
-#: Most robot samples (``/tf`` and ``/trial/joint_states``) per second of playback.
-PLAYBACK_HZ = 60.0
 #: How long a trial's last pose is held before the next trial may start (ns).
 HOLD_NS = 500_000_000
 
@@ -115,8 +120,6 @@ _KIND_COLORS = {
 #: Bulky record fields left out of the summary's ``meta`` and ``metrics`` (they are on their own topics).
 _BULKY = ("joint_path", "ee_path", "joint_trajectory", "joint_trajectory_t")
 _MEMBER_COLOR = (0.72, 0.74, 0.78, 1.0)
-#: Moving links of the arm and the MDH frame each rides on (``tool``: frame 6 moved to the tool tip).
-_ARM_FRAMES = (("link1", 1), ("link2", 2), ("link3", 3), ("link4", 4), ("link5", 5), ("link6", 6))
 
 
 # --------------------------------------------------------------------------- recorder
@@ -268,7 +271,7 @@ class Recorder:
         """
         self._check_open()
         k = self.n_trials
-        t0 = max(_start_ns(meta.get("started_at")) or self.cursor_ns, self.cursor_ns)
+        t0 = max(start_ns(meta.get("started_at")) or self.cursor_ns, self.cursor_ns)
         out = self._scene_messages(t0)  # written together at the end
         if metrics is not None and hasattr(metrics, "to_dict"):  # a PathMetrics
             metrics = metrics.to_dict()
@@ -322,7 +325,7 @@ class Recorder:
         else:
             out.append(_deletion(TOPIC_PATH, "path", t0))
 
-        joints, times, timing = _trajectory(meta, metrics, problem, path)
+        joints, times, timing = trial_trajectory(meta, metrics, problem, path)
         names = list(meta.get("joint_names", DEFAULT_JOINT_NAMES))
         t_play = t0 + max(0, round(float(getattr(result, "time_s", 0.0) or 0.0) * 1e9))
         end = t_play
@@ -343,7 +346,9 @@ class Recorder:
             "iterations": int(getattr(result, "iterations", 0)),
             "tree_sizes": list(getattr(result, "tree_sizes", []) or []),
             "cost": getattr(result, "cost", None),
-            "n_waypoints": len(waypoints if (waypoints := _first(metrics.get("joint_path"))) is not None else joints),
+            "n_waypoints": len(
+                waypoints if (waypoints := first_given(metrics.get("joint_path"))) is not None else joints
+            ),
             "metrics": {m: v for m, v in metrics.items() if m not in _BULKY},
             "playback_start": time_msg(t_play),
             "playback_duration_s": float(times[-1]) if len(times) else 0.0,
@@ -412,152 +417,6 @@ class Recorder:
 
 
 # --------------------------------------------------------------------------- robot frames and geometry
-def _start_ns(started_at: Any) -> int | None:
-    """Log time (ns since the Unix epoch) of an ISO 8601 ``started_at`` (naive = local time), else None."""
-    if not isinstance(started_at, str):
-        return None
-    try:
-        when = _dt.datetime.fromisoformat(started_at)
-    except ValueError:
-        log.warning("started_at %r is not ISO 8601; the trial follows the previous one", started_at)
-        return None
-    return round(when.timestamp() * 1e9)
-
-
-def _trajectory(
-    meta: Mapping[str, Any], metrics: Mapping[str, Any], problem: Any, path: Any
-) -> tuple[np.ndarray, np.ndarray, str | None]:
-    """``(joints, times, timing)`` to play back: the executable trajectory, else the waypoints, else the start."""
-    from towerbench.metrics import TIMING_CONSTANT_SPEED, constant_speed_times
-
-    joints = _first(metrics.get("joint_trajectory"), meta.get("joint_trajectory"))
-    times = _first(meta.get("joint_trajectory_t"), metrics.get("joint_trajectory_t"))  # the record's: maybe TOPP-RA
-    timing = meta.get("joint_trajectory_timing") or metrics.get("joint_trajectory_timing")
-    if joints is None:
-        times, timing = None, None
-        joints = _first(metrics.get("joint_path"))
-        if joints is None and path is not None and len(path) and problem is not None:
-            joints = np.asarray(problem.to_joints_batch(np.asarray(path, float)))
-    if joints is None or not len(joints):
-        start = getattr(problem, "start", None)  # a failed trial: show the arm at its start
-        joints = []
-        if start is not None and hasattr(problem, "to_joints_batch"):
-            try:  # a by-product: a problem that cannot map its start (invalid, a plugin's toy) shows no arm
-                with np.errstate(all="ignore"):
-                    q0 = np.asarray(problem.to_joints_batch(np.atleast_2d(np.asarray(start, float))), float)
-            except Exception as err:
-                log.debug("no start configuration to show: %s: %s", type(err).__name__, err)
-                q0 = np.zeros((0, 6))
-            joints = q0 if q0.ndim == 2 and len(q0) and np.isfinite(q0).all() else []
-    joints = np.atleast_2d(np.asarray(joints, float)) if len(joints) else np.zeros((0, 6))
-    if times is None or len(times) != len(joints):
-        times, timing = constant_speed_times(joints), (TIMING_CONSTANT_SPEED if len(joints) > 1 else timing)
-    return joints, np.asarray(times, float), timing
-
-
-def _first(*values: Any) -> Any:
-    """The first of ``values`` that is a non-empty sequence or array, else None."""
-    return next((v for v in values if v is not None and len(v)), None)
-
-
-def playback_indices(times: np.ndarray, hz: float = PLAYBACK_HZ) -> np.ndarray:
-    """Rows of a timed trajectory to publish: the first row at or after every ``1/hz`` tick, and the last."""
-    times = np.asarray(times, float)
-    if len(times) == 0:
-        return np.zeros(0, int)
-    ticks = np.arange(0.0, float(times[-1]), 1.0 / hz)
-    idx = np.searchsorted(times, ticks, side="left").clip(0, len(times) - 1)
-    return np.unique(np.r_[0, idx, len(times) - 1])
-
-
-def arm_frames(q: np.ndarray) -> list[tuple[str, str, np.ndarray]]:
-    """``(parent, child, pose of child in parent)`` of the moving links at joint vector ``q``."""
-    from towerbench.robot.kinematics import fk_frames
-    from towerbench.robot.mdh import TOOL_LENGTH
-
-    frames = fk_frames(np.asarray(q, float))
-    out: list[tuple[str, str, np.ndarray]] = []
-    parent, parent_pose = BASE_FRAME, np.eye(4)
-    for name, i in _ARM_FRAMES:
-        out.append((parent, name, np.linalg.inv(parent_pose) @ frames[i]))
-        parent, parent_pose = name, frames[i]
-    tool = np.eye(4)
-    tool[2, 3] = TOOL_LENGTH  # the tool frame sits at the tool tip, on the flange's z axis
-    out.append(("link6", "tool", tool))
-    return out
-
-
-def static_frames(world: Any, base_pose: np.ndarray) -> list[tuple[str, str, np.ndarray]]:
-    """``(parent, child, pose)`` of the robot's fixed links: the URDF tree from ``world`` when it has the
-    robot (``mount`` → ``platform`` → ``upper_gripper``/``base_link``), else ``world`` → ``base_link``."""
-    from towerbench.robot.geometry import LINK_PARENT, PLATFORM_LINKS
-
-    client = getattr(world, "client", None)
-    links = getattr(world, "link_index", None)
-    mount = getattr(world, "mount_pose", None)
-    if client is None or links is None or mount is None:
-        return [(WORLD_FRAME, BASE_FRAME, base_pose)]
-    poses = {"mount": np.asarray(mount, float)}
-    for name in PLATFORM_LINKS[1:]:
-        state = client.getLinkState(world.robot_id, links[name], computeForwardKinematics=True)
-        t = np.eye(4)
-        t[:3, :3] = np.asarray(client.getMatrixFromQuaternion(state[5]), float).reshape(3, 3)
-        t[:3, 3] = state[4]
-        poses[name] = t
-    poses[BASE_FRAME] = base_pose  # the planner's base frame, exactly (PyBullet's is float32)
-    out = [(WORLD_FRAME, "mount", poses["mount"])]
-    out += [(LINK_PARENT[n], n, np.linalg.inv(poses[LINK_PARENT[n]]) @ poses[n]) for n in PLATFORM_LINKS[1:]]
-    return out
-
-
-def robot_entities(ns: int) -> list[dict[str, Any]]:
-    """One frame-locked ``SceneEntity`` per robot link with its collision primitives (link frame)."""
-    from towerbench.robot import geometry as geo
-
-    ents = []
-    for link in geo.LINKS:
-        cubes: list[dict[str, Any]] = []
-        spheres: list[dict[str, Any]] = []
-        cylinders: list[dict[str, Any]] = []
-        color = rgba(link.rgba)
-        for prim in link.primitives:
-            if isinstance(prim, geo.Box):
-                q = rotation_to_quat_xyzw(geo.rpy_matrix(prim.rpy))
-                cubes.append(
-                    {"pose": pose(prim.center, q), "size": vec3(2.0 * np.asarray(prim.half_extents)), "color": color}
-                )
-                continue
-            p0, p1 = np.asarray(prim.p0, float), np.asarray(prim.p1, float)
-            d = 2.0 * float(prim.radius)
-            axis = p1 - p0
-            length = float(np.linalg.norm(axis))
-            q = rotation_to_quat_xyzw(geo.rotation_z_to(axis)) if length > 0 else np.array([0.0, 0, 0, 1])
-            cylinders.append(
-                {
-                    "pose": pose(0.5 * (p0 + p1), q),
-                    "size": {"x": d, "y": d, "z": length},
-                    "bottom_scale": 1.0,
-                    "top_scale": 1.0,
-                    "color": color,
-                }
-            )
-            if isinstance(prim, geo.Capsule):  # the capsule's round ends
-                spheres += [{"pose": pose(p), "size": vec3((d, d, d)), "color": color} for p in (p0, p1)]
-        if cubes or spheres or cylinders:
-            ents.append(
-                scene_entity(
-                    f"robot/{link.name}",
-                    ns,
-                    frame_id=link.name,
-                    frame_locked=True,
-                    cubes=cubes,
-                    spheres=spheres,
-                    cylinders=cylinders,
-                )
-            )
-    return ents
-
-
 def _scene_update(topic: str, eid: str, ns: int, **prims: list[dict[str, Any]]) -> tuple[str, int, dict[str, Any]]:
     return topic, ns, {"deletions": [], "entities": [scene_entity(eid, ns, **prims)]}
 

@@ -191,7 +191,7 @@ def report(runs: Path, out: Path, command: str) -> list[dict[str, Any]]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the baselines in sequence (skipping finished runs) and write the report; returns the exit status."""
     parser = argparse.ArgumentParser(prog="python -m towerbench.training.baselines", description=__doc__)
-    parser.add_argument("--steps", type=int, default=10000, help="env steps per run (default 10000)")
+    parser.add_argument("--steps", type=int, default=5000, help="env steps per run (default 5000)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--baselines", nargs="+", choices=list(BASELINES), default=list(BASELINES))
     parser.add_argument("--eval-freq", type=int, default=1000, help="env steps between evaluations")
@@ -202,7 +202,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     from towerbench.training.sb3 import compose_config, train
 
-    command = f"python -m towerbench.training.baselines --steps {args.steps} --seeds {' '.join(map(str, args.seeds))}"
+    seeds = " ".join(map(str, args.seeds))
+    command = (
+        "python -m towerbench.training.baselines "
+        + f"--steps {args.steps} --seeds {seeds} --eval-freq {args.eval_freq}"
+    )
     if not args.report_only:
         for seed in args.seeds:  # seed-major: an interrupted sweep has every baseline on its first seeds
             for name in args.baselines:

@@ -52,13 +52,23 @@ def vector_steps_per_s(env_id: str, num_envs: int, steps: int, seed: int = 0, **
         venv.close()
 
 
-def side_by_side(steps: int = 2000, repeats: int = 5, region: int = 2) -> dict[str, Any]:
-    """Median steps/s of TowerArm-v0 and (if installed) PandaReach-v3 over alternating repeats, and the ratio."""
+def side_by_side(steps: int = 2000, repeats: int = 5, region: int = 2, exact: bool = False) -> dict[str, Any]:
+    """Median steps/s of TowerArm-v0 and (if installed) PandaReach-v3 over alternating repeats, and the ratio.
+
+    Args:
+        steps: Timed steps per repeat and env.
+        repeats: Alternating repeats (the median is reported).
+        region: TowerArm's region.
+        exact: Also time TowerArm-v0 with ``collision="exact"`` (PyBullet for every configuration: what the
+            fast screen saves), on a tenth of the steps.
+    """
     import gymnasium as gym
 
     import towerbench  # noqa: F401  (registers the envs)
 
     envs = {"TowerArm-v0": gym.make("TowerArm-v0", region=region)}
+    if exact:
+        envs["TowerArm-v0 exact"] = gym.make("TowerArm-v0", region=region, collision="exact")
     if importlib.util.find_spec("panda_gym") is not None:
         import panda_gym  # noqa: F401  (registers PandaReach-v3)
 
@@ -67,7 +77,8 @@ def side_by_side(steps: int = 2000, repeats: int = 5, region: int = 2) -> dict[s
     try:
         for r in range(repeats):
             for name, env in envs.items():
-                rates[name].append(steps_per_s(env, steps, seed=r))
+                n = max(1, steps // 10) if name.endswith("exact") else steps
+                rates[name].append(steps_per_s(env, n, seed=r))
     finally:
         for env in envs.values():
             env.close()
@@ -83,7 +94,7 @@ def format_result(res: dict[str, Any]) -> str:
     lines = [f"random actions, {res['steps']} steps x {res['repeats']} alternating repeats, one process:"]
     for name, rates in res["rates"].items():
         lines.append(
-            f"  {name:14s} median {res['median'][name]:7.0f} steps/s  (repeats: {', '.join(f'{r:.0f}' for r in rates)})"
+            f"  {name:18s} median {res['median'][name]:7.0f} steps/s  (repeats: {', '.join(f'{r:.0f}' for r in rates)})"
         )
     if "ratio" in res:
         lines.append(f"  ratio TowerArm-v0 / PandaReach-v3: {res['ratio']:.2f}x")
@@ -99,8 +110,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--region", type=int, default=2)
     parser.add_argument("--vector", type=int, nargs="*", default=None, help="async worker counts, e.g. 1 2")
+    parser.add_argument("--exact", action="store_true", help='also time collision="exact" (the PyBullet-only check)')
     args = parser.parse_args(argv)
-    print(format_result(side_by_side(args.steps, args.repeats, args.region)))  # noqa: T201  (a CLI's output)
+    print(format_result(side_by_side(args.steps, args.repeats, args.region, args.exact)))  # noqa: T201  (a CLI's output)
     for n in args.vector or []:
         rate = vector_steps_per_s("TowerArm-v0", n, args.steps, region=args.region)
         print(f"  TowerArm-v0 make_vec async, {n} workers: {rate:7.0f} env steps/s")  # noqa: T201

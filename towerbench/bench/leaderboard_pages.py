@@ -1,0 +1,299 @@
+"""The leaderboard's pages: the matched-budget tables, the Tests A/B table, the per-region pages and the index.
+
+The rows come from :mod:`towerbench.bench.leaderboard_tables`; this module turns them into the Markdown files
+(``region<r>.md``, ``index.md`` with the generated claims table).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from towerbench.bench import budgets, claims, paper, stats
+from towerbench.bench.leaderboard_data import (
+    RESULTS_NAME,
+    Groups,
+    LoadedResults,
+    Record,
+    group_trials,
+)
+from towerbench.bench.leaderboard_tables import (
+    NA,
+    fmt,
+    markdown_table,
+    named_rows,
+    region_rows,
+    table6_cells,
+)
+from towerbench.bench.variants import variant_suffixes
+
+log = logging.getLogger(__name__)
+
+
+def budget_rows(groups: Groups, budget_values: Sequence[float] = budgets.DEFAULT_BUDGETS) -> list[Record]:
+    """One matched-budget row per variant of a table: first-solution median and a cell per budget."""
+    suffixes = variant_suffixes(groups)
+    out = []
+    for variant, trials in groups.items():
+        out.append(
+            {
+                "algorithm": paper.display_name(variant.planner) + suffixes[variant],
+                "planner": variant.planner,
+                "label": variant.planner + suffixes[variant],
+                "space": variant.space,
+                "trials": len(trials),
+                "queries": len({budgets.query_key(t) for t in trials}),
+                "first_solution_median_s": budgets.first_solution_median(trials),
+                "cells": [budgets.budget_cell(trials, b) for b in budget_values],
+                "reading": budgets.reading(variant.planner),
+            }
+        )
+    return out
+
+
+def _budget_label(b: float) -> str:
+    return f"{b * 1000:g} ms" if b < 1.0 else f"{b:g} s"
+
+
+def _sr_cell(c: budgets.BudgetCell) -> str:
+    if c.covered == 0:
+        return NA
+    return f"{c.success_pct:.0f}" + ("" if c.covered == c.trials else f" ({c.covered}/{c.trials} cover)")
+
+
+def _cost_cell(c: budgets.BudgetCell, queries: int) -> str:
+    if not math.isfinite(c.cost):
+        return NA
+    return f"{c.cost:.2f}" + ("" if c.cost_queries == queries else f" ({c.cost_queries}/{queries} q)")
+
+
+def render_budget_markdown(rows: Sequence[Record], budget_values: Sequence[float]) -> list[str]:
+    """Markdown lines of the matched-budget table of one region (:func:`budget_rows`) and its caption."""
+    if not rows:
+        return []
+    head = ["Algorithm", "Trials", "First solution, median (s)"]
+    for b in budget_values:
+        head += [f"SR @ {_budget_label(b)} (%)", f"Cost @ {_budget_label(b)}"]
+    head += ["Read off curve", "Planner", "Space"]
+    out = ["## Matched budgets (anytime comparison)", "", "| " + " | ".join(head) + " |"]
+    out.append("|---|" + "|".join("---:" for _ in head[1:-3]) + "|---|---|---|")
+    for r in rows:
+        cells = [r["algorithm"], str(r["trials"]), fmt(".3f")(r["first_solution_median_s"])]
+        for c in r["cells"]:
+            cells += [_sr_cell(c), _cost_cell(c, r["queries"])]
+        cells += ["yes" if r["reading"].read_off else "no ‡", f"`{r['label']}`", r["space"]]
+        out.append("| " + " | ".join(x.replace("|", "\\|") for x in cells) + " |")
+    read_off = sorted({r["planner"] for r in rows if r["reading"].read_off}, key=paper.planner_sort_key)
+    separate = [r for r in rows if not r["reading"].read_off]
+    out += [
+        "",
+        "Every planner read at the same wall-clock budgets. SR @ b: trials whose returned path passed the dense "
+        "re-check and whose first solution came by b, over the trials that cover b (a trial without a solution "
+        "by b is a failure, never dropped; a trial that timed out before b under a shorter time limit does not "
+        "cover b, shown as (covering/all)). Cost @ b: the best cost on the trial's progress curve by b (the "
+        "planner's path length in its planning space: cm of tool-tip travel in task space, rad in joint space), "
+        "median over queries of the per-query median over the trials solved by b; (k/n q): queries with a "
+        "solution by b. First solution: median over queries of per-query medians (successful trials).",
+        "",
+        "Read off curve: every budget comes from one run per trial, which equals a separate run with that "
+        "budget because the planner never plans with the budget's value (it only polls the deadline) and its "
+        "progress curve records each improvement when it is found. Read off here: "
+        + (", ".join(f"`{p}`" for p in read_off) or "none")
+        + ".",
+    ]
+    if separate:
+        out += ["", "‡ would need a separate run per budget (the curve is only a lower bound on what it had):"]
+        seen = set()
+        for r in separate:
+            if r["planner"] not in seen:
+                seen.add(r["planner"])
+                out.append(f"- `{r['planner']}`: {r['reading'].reason}.")
+    out.append("")
+    return out
+
+
+# --------------------------------------------------------------------------- files
+def render_named_table(rows: Sequence[Record]) -> list[str]:
+    """Markdown of :func:`named_rows` next to the paper's Table 6 (Test A)."""
+    if not rows:
+        return []
+    out = [
+        "## Tests A and B (Region 1, named queries), measured, with simulated execution",
+        "",
+        "| Query | Algorithm | Trials | Time (s) | Cost (cm) | SR (%) | Execution success (%) | Outcomes "
+        "| Paper time (s) † | Paper cost † | Paper SR (%) † | Paper execution (%) † | Planner |",
+        "|---|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---|",
+    ]
+    for r in rows:
+        paper_cells = [NA] * 4 if r["paper_t6"] is None else table6_cells(r["paper_t6"])
+        outcomes = ", ".join(f"{k} {v}" for k, v in r["execution_reasons"].items()) or NA
+        cells = [
+            r["query_name"],
+            r["algorithm"],
+            str(r["trials"]),
+            fmt(".3f")(r["time_mean_s"]),
+            fmt(".2f")(r["cost_mean_cm"]),
+            fmt(".0f")(r["success_pct"]),
+            fmt(".0f")(r["execution_pct"]),
+            outcomes,
+            *paper_cells,
+            f"`{r['label']}`",
+        ]
+        out.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+    out += [
+        "",
+        "Execution success: trials whose planned path, time-parameterised with TOPP-RA and executed with "
+        "PyBullet position control, ran without contact, near-singular configuration (manipulability "
+        "< 0.05 C_MAX) or tracking error > 0.02 rad, over all trials (a planning failure counts as an "
+        "execution failure). Outcomes: of the executed paths.",
+        "",
+    ]
+    return out
+
+
+def _dict_line(d: dict[str, Any]) -> str:
+    return ", ".join(f"{k}={d[k]}" for k in sorted(d)) or "(none recorded)"
+
+
+def provenance_lines(records: Sequence[Record], loaded: LoadedResults, command: str) -> list[str]:
+    """Markdown bullet lines: trials, machines, versions, inputs, command — all from the records."""
+    hosts = sorted({json.dumps(r["host"], sort_keys=True, default=str) for r in records})
+    versions: dict[str, set[str]] = defaultdict(set)
+    for r in records:
+        for k, v in r["versions"].items():
+            versions[k].add(str(v))
+    n_planners = len({r["planner"] for r in records})
+    lines = [
+        f"- Trials: {len(records)} ({n_planners} planner{'' if n_planners == 1 else 's'}; "
+        "deduplicated by trial identity)",
+        f"- Inputs: {len(loaded.files)} `{RESULTS_NAME}` files, {loaded.n_lines} lines, "
+        f"{loaded.n_invalid} invalid lines skipped, {loaded.n_duplicates} duplicates dropped; "
+        f"sha256 `{loaded.digest}`",
+    ]
+    for h in hosts:
+        lines.append(f"- Machine: {_dict_line(json.loads(h))}")
+    ver = {k: " / ".join(sorted(v)) for k, v in versions.items()}
+    lines.append(f"- Versions: {_dict_line(ver)}")
+    lines.append(f"- Command: `{command}`")
+    return lines
+
+
+def _params_lines(records: Sequence[Record]) -> list[str]:
+    seen: dict[str, set[str]] = defaultdict(set)
+    for r in records:
+        seen[r["planner"]].add(json.dumps(r["planner_params"], sort_keys=True, default=str))
+    out = []
+    for planner in sorted(seen, key=paper.planner_sort_key):
+        for p in sorted(seen[planner]):
+            out.append(f"- `{planner}`: `{p}`")
+    return out
+
+
+def render_region_markdown(
+    region: int,
+    rows: Sequence[Record],
+    records: Sequence[Record],
+    loaded: LoadedResults,
+    command: str,
+    n_boot: int = stats.N_BOOTSTRAP,
+    budget_values: Sequence[float] = budgets.DEFAULT_BUDGETS,
+) -> str:
+    """The ``region<r>.md`` file: title, provenance, table, footnotes, matched budgets, planner parameters."""
+    parts = [
+        f"# Region {region}: measured planning results",
+        "",
+        "<!-- generated by `towerbench leaderboard`; do not edit by hand -->",
+        "",
+        *provenance_lines(records, loaded, command),
+        "",
+        markdown_table(rows),
+        "Per query, then across queries: a row's trials are queries × seeds, so the SD columns are the "
+        "pooled within-query SDs (a planner's run-to-run spread on one problem, what the paper's SD over 50 "
+        "runs of one scenario measures); Overall SD also mixes in the differences between queries. Time: mean "
+        "total planning time over all trials; it ends at each planner's own stop rule, so compare planners at "
+        "matched budgets (below). Cost: mean tool-tip path length (cm) over successful trials (failures are in "
+        "SR and in the matched-budget table). Median time: median over queries of the per-query medians. "
+        "Min manipulability: mean of per-trial minima along the path. 95 % CI: query-stratified percentile "
+        f"bootstrap of the mean (resample queries, then trials within each; {n_boot} resamples, a fresh "
+        f"`numpy.random.default_rng({stats.BOOTSTRAP_SEED})` per interval). vs BBI: two-sided Wilcoxon "
+        f"signed-rank test of per-query medians against `{paper.REFERENCE_PLANNER}` in the same space, over "
+        "the queries both have (time: all trials; cost: successful trials), Holm-corrected over all "
+        f"comparisons in this table; better/worse at family-wise α = {stats.ALPHA} by the sign of the "
+        'Hodges–Lehmann shift, otherwise "no difference shown". n/a: undefined (no samples).',
+        "",
+        "(stand-in): an OMPL planner that substitutes for the paper's algorithm, which is not "
+        "available; its paper columns are the substituted algorithm's.",
+        "",
+        paper.PAPER_FOOTNOTE,
+        "",
+        *render_budget_markdown(budget_rows(group_trials(records).get(region, {}), budget_values), budget_values),
+        "## Planner parameters",
+        "",
+        *_params_lines(records),
+        "",
+    ]
+    return "\n".join(parts)
+
+
+def claim_items(
+    records: Sequence[Record], named: Sequence[Record], split: str | None = "test"
+) -> tuple[list[claims.Claim], str]:
+    """The paper's claims checked on ``records`` (the chosen split), and the label of what they were checked on."""
+    chosen, label = claims.select_split(records, split)
+    tables = {r: region_rows(r, g, n_boot=1) for r, g in group_trials(chosen).items()}
+    return claims.claims(tables, named), label
+
+
+def render_claims_section(records: Sequence[Record], named: Sequence[Record], split: str | None = "test") -> list[str]:
+    """The claims table (:mod:`towerbench.bench.claims`) of ``records``, computed from their rows."""
+    return claims.render_claims(*claim_items(records, named, split))
+
+
+def render_index(
+    regions: Sequence[int],
+    plot_files: dict[int, list[str]],
+    records: Sequence[Record],
+    loaded: LoadedResults,
+    command: str,
+) -> str:
+    """The ``index.md`` file linking tables, CSVs and plots."""
+    parts = [
+        "# towerbench leaderboard",
+        "",
+        "<!-- generated by `towerbench leaderboard`; do not edit by hand -->",
+        "",
+        'Measured results of the towerbench benchmark (reproducing Liu et al. 2026, "BBI-RRT* Connect", '
+        "Actuators 15, 285), next to the paper's reported numbers (marked †).",
+        "",
+        *provenance_lines(records, loaded, command),
+        "",
+        "## Tables",
+        "",
+        "- All regions: [leaderboard.csv](leaderboard.csv)",
+    ]
+    for r in regions:
+        parts.append(f"- Region {r}: [region{r}.md](region{r}.md), [region{r}.csv](region{r}.csv)")
+    if any(plot_files.values()):
+        parts += ["", "## Plots", ""]
+        for r in regions:
+            links = ", ".join(f"[{Path(p).stem.split('_', 1)[1]}]({p})" for p in plot_files.get(r, []))
+            if links:
+                parts.append(f"- Region {r}: {links}")
+    named = named_rows(records, n_boot=1)
+    parts += ["", *render_named_table(named)]
+    parts += [*render_claims_section(records, named)]
+    parts += [
+        "## Paper, Table 6 (Test A on the physical robot; reported, not measured here) †",
+        "",
+        "| Algorithm | Planning time (s) † | Path cost † | Planning success (%) † | Execution success (%) † |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for name, row in paper.PAPER_TABLE6.items():
+        parts.append("| " + " | ".join([name, *table6_cells(row)]) + " |")
+    parts += ["", paper.PAPER_FOOTNOTE.replace("Tables 2–4", "Tables 2–4 and 6"), ""]
+    return "\n".join(parts)
