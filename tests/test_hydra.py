@@ -229,7 +229,7 @@ def test_shell_completion(tmp_path: Path, plugin_dir: Path) -> None:
     assert re.search(r"complete .*-F hydra_bash_completion towerbench$", proc.stdout.strip())
     # what the installed function runs on <TAB>: the program itself, with the typed line in COMP_LINE
     for line, expected in [
-        ("towerbench run planner=bb", {"planner=bbirrt"}),
+        ("towerbench run planner=bas", {"planner=bas_rrt_star_connect"}),
         ("towerbench run planner=toy_l", {"planner=toy_line"}),
         ("towerbench ru", {"run"}),
         ("towerbench export ", {"region=", "out=", "climb=", "margin="}),

@@ -112,8 +112,9 @@ def test_invalid_start_raises_typed(world2: World) -> None:
                 q.start_joints, np.full(6, np.nan))
     with pytest.raises(InvalidStateError, match="goal"):
         make_problem(2, far, "task", world=world2)
-    beyond = Query(0, "lim", q.tool_rotation, q.branch, q.start_position, q.goal_position,
-                   np.asarray(rb.JOINT_UPPER) + 0.1, q.goal_joints)
+    q_beyond = np.asarray(rb.JOINT_UPPER) + 0.1  # consistent with its position, but past the limits
+    beyond = Query(0, "lim", q.tool_rotation, q.branch, world2.ee_position(q_beyond), q.goal_position,
+                   q_beyond, q.goal_joints)
     with pytest.raises(InvalidStateError, match="joint_limits"):
         make_problem(2, beyond, "joint", world=world2)
 

@@ -12,8 +12,8 @@ Hydra documents it (flags go before the overrides). The job validates its config
 (:func:`~towerbench.bench.config.validate`), before any trial.
 
 Each job writes into Hydra's ``runtime.output_dir`` (never the cwd): ``results.jsonl`` (one record per
-trial, flushed per trial), ``ompl_benchmark.log`` (for ``ompl_benchmark_statistics``), ``trials.mcap``
-(when the recorder is installed and ``record=true``) and ``summary.txt``; the summary table also goes to
+trial, flushed per trial), ``ompl_benchmark/`` (one OMPL log per query, for ``ompl_benchmark_statistics``),
+``trials.mcap`` (one file per attempt, when ``record=true``) and ``summary.txt``; the summary table also goes to
 stdout.
 
 Errors: :func:`run_app` lets Hydra raise instead of printing its own multi-line report (Hydra's
