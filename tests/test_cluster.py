@@ -72,28 +72,38 @@ def callback_dir() -> Iterator[Path]:
     shutil.rmtree(d, ignore_errors=True)
 
 
+def ray_env(tmp: Path) -> dict[str, str]:
+    """Environment for a private Ray under ``tmp``: its own temp dir and token, loopback only, no usage stats.
+
+    ``RAY_TMPDIR`` keeps sockets, logs and ``ray_current_cluster`` away from any other Ray on the machine;
+    the token file replaces the user's ``~/.ray/auth_token``.
+    """
+    (tmp / "ray").mkdir(exist_ok=True)
+    token = tmp / "auth_token"
+    if not token.exists():
+        token.write_text(secrets.token_hex(32))
+        token.chmod(0o600)
+    return {
+        "RAY_TMPDIR": str(tmp),
+        "RAY_AUTH_TOKEN_PATH": str(token),
+        "RAY_USAGE_STATS_ENABLED": "0",  # no report to Ray's servers
+        # the driver would otherwise swap 127.0.0.1 for this host's routed address; all stays on loopback
+        "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",
+    }
+
+
 @contextlib.contextmanager
 def ray_cluster(callback_dir: Path) -> Iterator[Any]:
     """A head and one worker node (1 CPU each) on 127.0.0.1 in a private temp dir; shut down after.
 
-    ``RAY_TMPDIR`` keeps its sockets and logs (and ``ray_current_cluster``) away from any other Ray; the
-    token for its authentication goes there too. Its processes inherit ``PYTHONPATH`` so that the workers
-    can unpickle the callback.
+    The nodes' processes inherit ``PYTHONPATH``, so that the workers can unpickle the callback; the sweep
+    drivers inherit the rest of :func:`ray_env` and the authentication mode from ``os.environ``.
     """
     from ray.cluster_utils import Cluster
 
     tmp = tempfile.mkdtemp(prefix="tbray")  # short: Ray's unix sockets live under it
-    (Path(tmp) / "ray").mkdir()
-    env = {
-        "RAY_TMPDIR": tmp,
-        "RAY_AUTH_TOKEN_PATH": str(Path(tmp) / "auth_token"),
-        "PYTHONPATH": os.pathsep.join([str(callback_dir), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep),
-        # the driver would otherwise swap 127.0.0.1 for this host's routed address; all stays on loopback
-        "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",
-    }
-    token = Path(env["RAY_AUTH_TOKEN_PATH"])
-    token.write_text(secrets.token_hex(32))  # this cluster's own token (not the user's ~/.ray/auth_token)
-    token.chmod(0o600)
+    env = ray_env(Path(tmp))
+    env["PYTHONPATH"] = os.pathsep.join([str(callback_dir), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     saved = {k: os.environ.get(k) for k in [*env, "RAY_AUTH_MODE"]}
     os.environ.update(env)
     cluster = None
@@ -258,9 +268,8 @@ def test_killed_worker_node_loses_no_finished_trial_and_the_rerun_resumes(tmp_pa
 def test_a_failing_job_is_named_and_fails_the_sweep(tmp_path: Path, launcher: list[str]) -> None:
     ray_tmp = Path(tempfile.mkdtemp(prefix="tbray"))
     try:
-        (ray_tmp / "ray").mkdir()
         args = ["run", "-m", *launcher, "planner=a_star", "region=1,7", *FAST, f"hydra.sweep.dir={tmp_path / 's'}"]
-        rc, err = run(args, tmp_path, RAY_TMPDIR=str(ray_tmp), RAY_ADDRESS="", RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER="0")
+        rc, err = run(args, tmp_path, RAY_ADDRESS="", **ray_env(ray_tmp))
     finally:
         shutil.rmtree(ray_tmp, ignore_errors=True)
     assert rc == 2, err

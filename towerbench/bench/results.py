@@ -36,16 +36,11 @@ log = logging.getLogger(__name__)
 
 RESULTS_NAME = "results.jsonl"
 REJECTED_NAME = "results.rejected.jsonl"
-#: Record fields that change a trial's outcome; their values (and the towerbench version) make its identity.
-IDENTITY_FIELDS = (
-    "planner",
-    "planner_params",
-    "region",
-    "space",
-    "query",
-    "query_hash",
-    "seed",
-    "run",
+# Record fields that change a trial's outcome; their values (and the towerbench version) make its identity.
+#: Which problem and which repeat a trial is (with the planner and its resolved parameters).
+TRIAL_FIELDS = ("planner", "planner_params", "region", "space", "query", "query_hash", "seed", "run")
+#: The settings a run gives all its trials: budget, problem variant, checking (what makes trials comparable).
+SETTING_FIELDS = (
     "time_limit",
     "max_iterations",
     "stop_at_first",
@@ -53,11 +48,12 @@ IDENTITY_FIELDS = (
     "collision",
     "query_file",
     "execute",
-    "code_commit",
-    "code_dirty",
     "manipulability_threshold",
     "tower_variant",
 )
+#: The code that ran.
+CODE_FIELDS = ("code_commit", "code_dirty")
+IDENTITY_FIELDS = (*TRIAL_FIELDS, *SETTING_FIELDS, *CODE_FIELDS)
 
 _VALIDATOR = jsonschema.Draft202012Validator(TRIAL_SCHEMA)
 

@@ -19,30 +19,14 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from towerbench.bench.results import CODE_FIELDS, SETTING_FIELDS
+
 #: Record fields of the run settings (every identity field that is neither per-trial nor a planner param).
-RUN_FIELDS: tuple[str, ...] = (
-    "time_limit",
-    "max_iterations",
-    "stop_at_first",
-    "margin",
-    "collision",
-    "query_file",
-    "execute",
-    "code_commit",
-    "code_dirty",
-)
+RUN_FIELDS: tuple[str, ...] = (*SETTING_FIELDS, *CODE_FIELDS)
 #: Label of the towerbench version (read from the record's ``versions``) in a configuration.
 VERSION_FIELD = "towerbench"
 #: Settings that decide whether two planners' trials are comparable (same budget, same problems).
-BUDGET_FIELDS: tuple[str, ...] = (
-    "time_limit",
-    "max_iterations",
-    "stop_at_first",
-    "margin",
-    "collision",
-    "query_file",
-    "execute",
-)
+BUDGET_FIELDS: tuple[str, ...] = SETTING_FIELDS
 _SETTING_FIELDS = (*RUN_FIELDS, VERSION_FIELD)
 _SETTING_RANK = {f: i for i, f in enumerate(_SETTING_FIELDS)}
 #: Shown for a parameter one configuration has and another lacks.
