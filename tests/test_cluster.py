@@ -19,6 +19,7 @@ import json
 import os
 import secrets
 import shutil
+import socket
 import subprocess
 import sys
 import tempfile
@@ -42,6 +43,7 @@ PLANNERS = "a_star,bbirrt,rrt_star_connect"
 REGIONS = "1,2,3"
 FAST = ["queries=[0]", "runs=1", "time_limit=0.5", "stop_at_first=true", "record=false", "progress=false"]
 RAY = ["hydra/launcher=ray", "hydra.launcher.ray.init.address=auto"]
+PER_JOB = 9  # trials per job in the kill test: 3 queries × 3 runs
 
 CALLBACK = '''
 import json, os
@@ -144,6 +146,14 @@ def read_jsonl(path: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
+def is_record(line: str) -> bool:
+    """Whether a results line is a whole JSON record (not the torn last line of a killed job)."""
+    try:
+        return isinstance(json.loads(line), dict)
+    except json.JSONDecodeError:
+        return False
+
+
 def trials(sweep: Path) -> dict[str, dict[str, Any]]:
     """``{trial_id: record}`` over the sweep's job dirs; every trial must be there exactly once."""
     records = [r for f in sorted(sweep.glob("*/results.jsonl")) for r in read_jsonl(f)]
@@ -152,8 +162,21 @@ def trials(sweep: Path) -> dict[str, dict[str, Any]]:
     return {r["trial_id"]: r for r in records}
 
 
-def outcome(record: dict[str, Any]) -> tuple[Any, ...]:
-    return record["status"], record["success"], record.get("joint_path")
+def outcomes(trials: dict[str, dict[str, Any]]) -> dict[tuple[Any, ...], tuple[Any, ...]]:
+    """``{(planner, region, space, query, run, seed): (status, success, joint_path)}`` of a sweep's trials.
+
+    Keyed by the seed-determining fields, not ``trial_id``: the identity also holds the code commit, which a
+    commit made while the tests run would change between two sweeps.
+    """
+    out = {}
+    for r in trials.values():
+        out[(r["planner"], r["region"], r["space"], r["query"], r["run"], r["seed"])] = (
+            r["status"],
+            r["success"],
+            r.get("joint_path"),
+        )
+    assert len(out) == len(trials)
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -186,23 +209,22 @@ def test_ray_sweep_on_two_nodes_equals_joblib(
     assert ran_on == nodes, f"jobs ran on {ran_on}, cluster nodes are {nodes}"
     # every trial once, the same trials as joblib's, with the same outcomes and joint paths
     got = trials(sweep)
-    assert sorted(got) == sorted(joblib_sweep)
-    assert {k: outcome(r) for k, r in got.items()} == {k: outcome(r) for k, r in joblib_sweep.items()}
+    assert outcomes(got) == outcomes(joblib_sweep)
     assert sum(r["success"] for r in got.values()) >= 6  # the comparison compares paths, not only failures
     # the leaderboard merges the job dirs and names where they came from
     from towerbench.bench import leaderboard_data
 
     merged = leaderboard_data.load_results(sweep)
     assert len(merged.records) == len(got) and len(merged.files) == len(jobs)
-    assert [h["hostname"] for h in leaderboard_data.hosts(merged.records)] == [os.uname().nodename]
+    assert [h["hostname"] for h in leaderboard_data.hosts(merged.records)] == [socket.gethostname()]
 
 
 @pytest.mark.slow
 def test_killed_worker_node_loses_no_finished_trial_and_the_rerun_resumes(tmp_path: Path, callback_dir: Path) -> None:
     sweep = tmp_path / "sweep"
-    # anytime planning (no stop_at_first): each trial takes its 0.5 s, so the kill lands part-way in a job
-    args = ["run", "-m", *RAY, NODE_CALLBACK, "planner=bbirrt", f"region={REGIONS}", "queries=[0,1,2]", "runs=2"]
-    args += ["time_limit=0.5", "record=false", "progress=false", f"hydra.sweep.dir={sweep}"]
+    # PRM* plans for its whole budget: each trial takes its 0.5 s, so the kill lands part-way in a job
+    args = ["run", "-m", *RAY, NODE_CALLBACK, "planner=ompl_prm_star", f"region={REGIONS}", "queries=[0,1,2]"]
+    args += ["runs=3", "time_limit=0.5", "record=false", "progress=false", f"hydra.sweep.dir={sweep}"]
     no_retry = "+hydra.launcher.ray.remote.max_retries=0"  # else Ray reruns the lost job itself
     with ray_cluster(callback_dir) as cluster:
         (worker,) = cluster.worker_nodes
@@ -212,9 +234,9 @@ def test_killed_worker_node_loses_no_finished_trial_and_the_rerun_resumes(tmp_pa
             deadline = time.monotonic() + 180
             while killed is None and time.monotonic() < deadline and proc.poll() is None:
                 for info in sweep.glob("*/ray_node.json"):
-                    results = info.parent / "results.jsonl"
-                    on_worker = json.loads(info.read_text())["node_id"] == worker.node_id
-                    if on_worker and results.exists() and 1 <= len(results.read_text().splitlines()) < 6:
+                    text, results = info.read_text(), info.parent / "results.jsonl"
+                    on_worker = is_record(text) and json.loads(text)["node_id"] == worker.node_id  # whole file
+                    if on_worker and results.exists() and 1 <= len(results.read_text().splitlines()) < PER_JOB:
                         killed = info.parent
                         break
                 time.sleep(0.05)
@@ -228,8 +250,8 @@ def test_killed_worker_node_loses_no_finished_trial_and_the_rerun_resumes(tmp_pa
         assert proc.returncode != 0, "a sweep whose node died must not exit 0"
         # finished trials are on disk, flushed per trial (a torn last line at most)
         before = {f.parent.name: f.read_text().splitlines() for f in sweep.glob("*/results.jsonl")}
-        finished = {f: [ln for ln in lines if ln.endswith("}")] for f, lines in before.items()}
-        assert 1 <= len(finished[killed.name]) < 6
+        finished = {f: [ln for ln in lines if is_record(ln)] for f, lines in before.items()}
+        assert 1 <= len(finished[killed.name]) < PER_JOB
         for info in sweep.glob("*/ray_node.json"):  # the lock goes with the job's process
             pid = json.loads(info.read_text())["pid"]
             with contextlib.suppress(ProcessLookupError):
@@ -241,7 +263,7 @@ def test_killed_worker_node_loses_no_finished_trial_and_the_rerun_resumes(tmp_pa
         rc, err = run(args, callback_dir, RAY_ADDRESS=cluster.address)
     assert rc == 0, err
     got = trials(sweep)
-    assert len(got) == 3 * 3 * 2
+    assert len(got) == 3 * PER_JOB
     for job, lines in finished.items():
         after = (sweep / job / "results.jsonl").read_text().splitlines()
         kept = [ln for ln in lines if json.loads(ln)["trial_id"] in got]
@@ -287,8 +309,8 @@ def test_submitit_local_sweep_equals_joblib(tmp_path: Path, joblib_sweep: dict[s
     rc, err = run([*args, f"hydra.sweep.dir={sweep}"], tmp_path)
     assert rc == 0, err
     got = trials(sweep)
-    expected = {k: outcome(r) for k, r in joblib_sweep.items() if r["region"] == 2}
-    assert len(got) == 3 and {k: outcome(r) for k, r in got.items()} == expected
+    expected = {k: v for k, v in outcomes(joblib_sweep).items() if k[1] == 2}
+    assert len(got) == 3 and outcomes(got) == expected
 
 
 @needs_submitit
