@@ -2,7 +2,7 @@
 
 One command regenerates everything under ``leaderboard/rl/`` (see ``docs/envs.md``)::
 
-    python -m towerbench.training.baselines --steps 5000 --seeds 0 1 2 --eval-freq 1000
+    python -m towerbench.training.baselines --steps 10000 --seeds 0 1 2 --eval-freq 1000
 
 Each (algorithm, seed) is one ``towerbench train`` run (:func:`towerbench.training.sb3.train`) on the
 documented task (:data:`TASK`): region 2, episodes drawn from the ``train`` split, an ``EvalCallback`` on the
@@ -191,7 +191,7 @@ def report(runs: Path, out: Path, command: str) -> list[dict[str, Any]]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the baselines in sequence (skipping finished runs) and write the report; returns the exit status."""
     parser = argparse.ArgumentParser(prog="python -m towerbench.training.baselines", description=__doc__)
-    parser.add_argument("--steps", type=int, default=5000, help="env steps per run (default 5000)")
+    parser.add_argument("--steps", type=int, default=10000, help="env steps per run (default 10000)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--baselines", nargs="+", choices=list(BASELINES), default=list(BASELINES))
     parser.add_argument("--eval-freq", type=int, default=1000, help="env steps between evaluations")
