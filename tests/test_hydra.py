@@ -1,6 +1,6 @@
 """``towerbench run`` as Hydra means it: user config dirs, search path, completion, help, logging, errors.
 
-The planners and problems come from the throw-away plugin of ``test_bench_app`` (toy problems, fast);
+The planners and problems come from the throw-away plugin of ``toy_plugin.py`` (toy problems, fast);
 subprocess tests run the installed console script where exit codes and stderr matter.
 """
 
@@ -16,29 +16,12 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from test_bench_app import ENTRY_POINTS, FACTORY, PLUGIN
+from toy_plugin import FACTORY
 
 import towerbench
 from towerbench.cli import COMMANDS, main
 
 FAST = ["queries=[0]", "runs=1", "time_limit=1", "record=false", "progress=false", FACTORY]
-
-
-@pytest.fixture(scope="module")
-def plugin_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    d = tmp_path_factory.mktemp("plugin")
-    (d / "tb_toy_plugin.py").write_text(PLUGIN)
-    info = d / "tb_toy_plugin-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: tb-toy-plugin\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text(ENTRY_POINTS)
-    return d
-
-
-@pytest.fixture
-def in_process_plugin(plugin_dir: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
-    monkeypatch.syspath_prepend(str(plugin_dir))
-    return plugin_dir
 
 
 @pytest.fixture
