@@ -502,7 +502,9 @@ def test_leaderboard_names_the_hosts_and_commits_it_merged(tmp_path: Path, caplo
     )
     loaded = data.load_results(tmp_path / "sweep")
     assert [h["hostname"] for h in data.hosts(loaded.records)] == ["node-a", "node-b"]
-    assert "Machine: cores=2, cpu=Test CPU @ 3 GHz, hostname=node-a" in (tmp_path / "o" / "index.md").read_text()
+    index = (tmp_path / "o" / "index.md").read_text()
+    assert "Machine: cores=2, cpu=Test CPU @ 3 GHz, hostname=node-a" in index
+    assert f"- Code commits: {c[:12]} (6 trials), {c[:12]}+dirty (6 trials)" in index  # the tables say it too
 
 
 def test_results_of_several_commits_are_refused_unless_asked(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

@@ -20,7 +20,9 @@ from towerbench.bench.leaderboard_data import (
     Groups,
     LoadedResults,
     Record,
+    commits,
     group_trials,
+    hosts,
 )
 from towerbench.bench.leaderboard_tables import (
     NA,
@@ -161,8 +163,7 @@ def _dict_line(d: dict[str, Any]) -> str:
 
 
 def provenance_lines(records: Sequence[Record], loaded: LoadedResults, command: str) -> list[str]:
-    """Markdown bullet lines: trials, machines, versions, inputs, command — all from the records."""
-    hosts = sorted({json.dumps(r["host"], sort_keys=True, default=str) for r in records})
+    """Markdown bullet lines: trials, inputs, machines, versions, code commits, command — all from the records."""
     versions: dict[str, set[str]] = defaultdict(set)
     for r in records:
         for k, v in r["versions"].items():
@@ -175,10 +176,12 @@ def provenance_lines(records: Sequence[Record], loaded: LoadedResults, command: 
         f"{loaded.n_invalid} invalid lines skipped, {loaded.n_duplicates} duplicates dropped; "
         f"sha256 `{loaded.digest}`",
     ]
-    for h in hosts:
-        lines.append(f"- Machine: {_dict_line(json.loads(h))}")
+    for h in hosts(records):
+        lines.append(f"- Machine: {_dict_line(h)}")
     ver = {k: " / ".join(sorted(v)) for k, v in versions.items()}
     lines.append(f"- Versions: {_dict_line(ver)}")
+    code = ", ".join(f"{label} ({n} trials)" for label, n in commits(records).items())
+    lines.append(f"- Code commits: {code} (`unknown`: records written before commits were recorded)")
     lines.append(f"- Command: `{command}`")
     return lines
 
