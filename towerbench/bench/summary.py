@@ -35,6 +35,10 @@ def summarize(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                 "trials": len(valid),
                 "invalid": len(rs) - len(valid),
                 "sr": 100.0 * len(ok) / len(valid) if valid else None,
+                # today's success is executable success; records before it only have ``success``
+                "geo_sr": 100.0 * sum(bool(r.get("geometric_success", r["success"])) for r in valid) / len(valid)
+                if valid
+                else None,
                 "time": statistics.fmean(times) if times else None,
                 "time_sd": sd(times),
                 "time_median": statistics.median(times) if times else None,
@@ -58,6 +62,7 @@ def format_summary(rows: Sequence[dict[str, Any]]) -> str:
         ("Cost (cm)", "cost", "{:.2f}"),
         ("SD", "cost_sd", "{:.2f}"),
         ("SR (%)", "sr", "{:.1f}"),
+        ("Geometric SR (%)", "geo_sr", "{:.1f}"),
     ]
     table = [[h for h, _, _ in cols]]
     for row in rows:
@@ -68,4 +73,8 @@ def format_summary(rows: Sequence[dict[str, Any]]) -> str:
         for line in table
     ]
     lines.insert(1, "-" * len(lines[0]))
-    return "\n".join(lines) + "\n(time and cost over successful trials; SR over valid queries)\n"
+    return "\n".join(lines) + (
+        "\n(time and cost over successful trials; SR: executable success — collision-free, at or above the"
+        " manipulability threshold along the dense motion, no IK branch flip — over valid queries;"
+        " Geometric SR: collision-free only)\n"
+    )
