@@ -12,6 +12,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
+
 _JOB = textwrap.dedent(
     """
     import json, sys
@@ -46,3 +48,26 @@ def test_an_ompl_trial_does_not_depend_on_the_trials_before_it(tmp_path: Path) -
     assert first["parent_rng"] is False, "the parent process must never start OMPL's RNG"
     second = _run(tmp_path / "p2")  # and a fresh process gives the same path again
     assert second["alone"] == first["alone"]
+
+
+@pytest.mark.bench
+def test_bench_fresh_process_overhead() -> None:
+    """Prints the fork round trip of :func:`in_fresh_process` with a world built and kernels warm."""
+    import statistics
+    import time
+
+    from towerbench.bench.trial import in_fresh_process, warm_up
+    from towerbench.world import World
+
+    warm_up()
+    world = World(2)
+    try:
+        times = []
+        for _ in range(20):
+            t0 = time.perf_counter()
+            in_fresh_process(lambda: 1)
+            times.append(time.perf_counter() - t0)
+    finally:
+        world.close()
+    print(f"\nfresh-process round trip: median {1000 * statistics.median(times):.1f} ms, "
+          f"max {1000 * max(times):.1f} ms over 20 (world built, kernels warm)")

@@ -219,8 +219,9 @@ def read_results(paths: str | Path | Iterable[str | Path]) -> list[dict[str, Any
     by_id: dict[str, dict[str, Any]] = {}
     for f in files:
         for rec in iter_records(f):
-            by_id.pop(record_identity(rec), None)  # re-insert: the merged order follows the winning copies
-            by_id[record_identity(rec)] = rec
+            tid = record_identity(rec)
+            by_id.pop(tid, None)  # re-insert: the merged order follows the winning copies
+            by_id[tid] = rec
     return list(by_id.values())
 
 

@@ -26,6 +26,7 @@ import json
 import logging
 import math
 import os
+import pickle
 import signal
 import threading
 from collections.abc import Callable, Iterator, Sequence
@@ -161,10 +162,8 @@ def open_recorder(path: Path) -> Any | None:
     return Recorder(path)
 
 
-def _picklable(value: Any) -> bool:
+def _pickles(value: Any) -> bool:
     try:
-        import pickle
-
         pickle.dumps(value)
     except Exception:
         return False
@@ -254,8 +253,7 @@ class TrialRunner:
             "code_dirty": dirty,
             "versions": meta["versions"],
         }
-        # identities are computed on JSON-clean values, as a reader will see them
-        rec["trial_id"] = trial_identity(json.loads(json.dumps(rec, default=float)))
+        rec["trial_id"] = trial_identity(rec)  # canonicalised as a reader will see it (JSON-clean values)
         return rec
 
     # ------------------------------------------------------------------ one trial
@@ -280,7 +278,10 @@ class TrialRunner:
         """What a fresh-process trial sends back (a problem holds the world's client: it stays behind)."""
         rec, _, result, metrics = self._run_trial(source, planner, base)
         if result is not None:
-            result.extra = {k: v for k, v in result.extra.items() if _picklable(v)}
+            try:  # diagnostics travel whole when they can; the rare unpicklable entry stays behind
+                pickle.dumps(result.extra)
+            except Exception:
+                result.extra = {k: v for k, v in result.extra.items() if _pickles(v)}
         return rec, result, metrics
 
     def _run_trial(

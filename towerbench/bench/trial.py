@@ -37,7 +37,6 @@ from towerbench.problem_api import ProblemAPI
 
 log = logging.getLogger(__name__)
 
-_warmed = False
 #: The pid of the running :func:`in_fresh_process` child (signals are forwarded to it), else None.
 _child: list[int | None] = [None]
 
@@ -52,22 +51,15 @@ def trial_seed(seed: int, region: int, query: int, run: int) -> tuple[int, np.ra
 
 
 def warm_up() -> float:
-    """Compile every numba kernel the planners reach (once per process); returns the seconds it took.
+    """Compile (or load from numba's cache) every kernel the planners reach; returns the seconds it took.
 
-    Numba's on-disk cache makes a warm process cheap; a cold cache (a fresh clone, a new
-    ``NUMBA_CACHE_DIR``) pays compilation here, before any clock starts.
+    :func:`towerbench.kernels.warm_up`, imported lazily so a toy-problem job never loads numba. A cold cache
+    (a fresh clone, a new ``NUMBA_CACHE_DIR``) pays compilation here, before any clock starts; a second call
+    in a process costs milliseconds.
     """
-    global _warmed
-    if _warmed:
-        return 0.0
-    t0 = time.perf_counter()
     from towerbench.kernels import warm_up as warm_kernels
 
-    warm_kernels()
-    _warmed = True
-    elapsed = time.perf_counter() - t0
-    log.debug("compiled kernels warmed in %.2f s", elapsed)
-    return elapsed
+    return warm_kernels()
 
 
 @dataclass
