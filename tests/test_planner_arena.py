@@ -3,6 +3,7 @@ quantity, memory measured — loaded with Planner Arena's own loader (plannerare
 
 from __future__ import annotations
 
+import mmap
 import shutil
 import sqlite3
 import subprocess
@@ -144,8 +145,11 @@ def test_memory_is_the_peak_increase_over_the_call() -> None:
     mark = trial._memory_mark()
     if mark[0] != "hwm":
         pytest.skip("this kernel does not let a process reset its VmHWM (/proc/self/clear_refs)")
-    block = np.ones(40 * 2**20 // 8)  # 40 MiB, touched
-    del block
+    # 40 MiB of fresh anonymous pages, touched: numpy's allocator may reuse pages already resident after
+    # earlier tests freed big arrays, which would not raise the peak
+    block = mmap.mmap(-1, 40 * 2**20)
+    block.write(b"\1" * len(block))
+    block.close()
     peak = trial._memory_mb(mark)
     assert 30.0 <= peak <= 200.0  # freed before the reading: only a peak measure sees it
     assert trial._memory_mb(trial._memory_mark()) < 30.0  # a fresh mark does not carry the old peak
