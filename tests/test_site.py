@@ -136,7 +136,8 @@ def test_site_files_and_embedded_data(board: tuple[Path, Path, list[dict[str, An
     assert sorted(p.name for p in (out / site.SITE_DIR).iterdir()) == ["index.html", "site.css", "site.js"]
     assert (out / "site" / "site.js").read_text() == site.asset_text("site.js")
     d = page_data(out / "site" / "index.html")
-    assert [s["id"] for s in d["sections"]] == ["region1", "region2", "named"]
+    # one section per table: the main (task) tier per region, then the joint tier, then the named queries
+    assert [s["id"] for s in d["sections"]] == ["region1", "region2", "region2.joint", "named"]
     # the leaderboard passes the claims it generated from these records (verdicts, not placeholders)
     assert d["claims"]["columns"] == ["claim", "where", "paper", "ours", "verdict", "reason"]
     assert {row[4] for row in d["claims"]["rows"]} <= {"holds", "does not hold", "not testable here"}
@@ -149,7 +150,7 @@ def test_site_files_and_embedded_data(board: tuple[Path, Path, list[dict[str, An
     for sec in d["sections"][:2]:
         region = int(sec["id"][len("region") :])
         page_rows = [(r["planner"], r["time_mean_s"]) for t in sec["tables"] for r in t["rows"]]
-        want = [(r["planner"], float(r["time_mean_s"])) for r in csv_rows if int(r["region"]) == region]
+        want = [(r["planner"], float(r["time_mean_s"])) for r in csv_rows if r["table"] == sec["id"]]
         assert sorted(page_rows) == sorted(want)
         kinds = ("time", "cost", "anytime", "manipulability")
         assert sec["plots"] == [f"../plots/region{region}_{k}.png" for k in kinds]
@@ -157,11 +158,8 @@ def test_site_files_and_embedded_data(board: tuple[Path, Path, list[dict[str, An
     # one table per tier and budget where the data has several
     titles = {s["id"]: [t["title"] for t in s["tables"]] for s in d["sections"]}
     assert titles["region1"] == ["task · time limit 2.0 s"]
-    assert sorted(titles["region2"]) == [
-        "joint · time limit 2.0 s",
-        "task · time limit 1.0 s",
-        "task · time limit 2.0 s",
-    ]
+    assert sorted(titles["region2"]) == ["task · time limit 1.0 s", "task · time limit 2.0 s"]
+    assert titles["region2.joint"] == ["joint · time limit 2.0 s"]
     # a per-trial entry: its path, its manipulability profile, its identity
     t = next(t for t in d["trials"] if t["planner"] == "bbirrt" and t["region"] == 1 and t["success"])
     rec = next(r for r in recs if data.trial_id(r) == t["trial_id"])

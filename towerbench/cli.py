@@ -36,6 +36,7 @@ commands:
   show          region=<N> [query=<k>] [out=<file.png>]: render the region with the robot at start and goal
   leaderboard   results=<DIR> [out=<DIR>]: aggregate results.jsonl files into tables and plots
   gen-queries   region=<N> [space=task|joint] [variant=<v>] [n=<per split>]: screened query sets (maintainers)
+  tune          [seeds=3] [params=<name>]: re-choose the measured defaults on the tuning split -> docs/planners.md
   train         algo=<sac|td3|ppo> region=<N> [out=<DIR>]: SB3 training on TowerArm-v0 (needs the [rl] extra)
   train-sampler out=<file.npz> [seed=..]: refit the learned sampler on the training queries (CPU, minutes)
   eval-sampler  [seeds=10]: learned vs uniform sampling on held-out queries -> leaderboard/learned_sampler.md
@@ -122,6 +123,7 @@ COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "leaderboard": _cmd_leaderboard,
     "gen-queries": _cmd_gen_queries,
     "planners": _cmd_planners,
+    "tune": _cmd_optional("towerbench.bench.tuning", "tune_main"),
     "train": _cmd_optional("towerbench.training.sb3", "train_main"),
     "perf": _cmd_optional("towerbench.bench.perf", "perf_main"),
     "train-sampler": _cmd_optional("towerbench.training.sampler", "train_sampler_main"),

@@ -39,13 +39,14 @@ from towerbench.bench.leaderboard_data import (
     RESULTS_NAME,
     Groups,
     Record,
+    TableKey,
     check_commits,
     commits,
-    group_trials,
     hosts,
     load_results,
     space_rank,
     successful_costs,
+    tables_of,
 )
 from towerbench.bench.leaderboard_pages import claim_items, render_index, render_region_markdown
 from towerbench.bench.leaderboard_tables import named_rows, region_rows, render_csv
@@ -101,23 +102,35 @@ def plot_labels(groups: Groups) -> dict[Variant, str]:
     return {v: v.planner + suffixes[v] + ("" if len(spaces) == 1 else f" [{v.space}]") for v in groups}
 
 
-def write_region_plots(region: int, groups: Groups, plot_dir: Path) -> list[Path]:
-    """Time/cost box plots, anytime curves and the manipulability profile of one region (one entry per row)."""
+def write_region_plots(
+    region: int, groups: Groups, plot_dir: Path, stem: str | None = None, title: str | None = None
+) -> list[Path]:
+    """Time/cost box plots, anytime curves and the manipulability profile of one table (one entry per row).
+
+    Args:
+        region: Region id.
+        groups: The table's rows.
+        plot_dir: Output directory.
+        stem: File stem (default ``region<r>``; a tier or tower variant has its own, :class:`TableKey`).
+        title: Plot title prefix (default ``Region <r>``).
+    """
     from towerbench.bench import plots
 
+    stem = stem or f"region{region}"
+    name = title or f"Region {region}"
     lab = plot_labels(groups)
     out = [
         plots.box_plot(
             {lab[k]: [t["time_s"] for t in v] for k, v in groups.items()},
             "planning time (s)",
-            f"Region {region}: planning time (all trials)",
-            plot_dir / f"region{region}_time.png",
+            f"{name}: planning time (all trials)",
+            plot_dir / f"{stem}_time.png",
         ),
         plots.box_plot(
             {lab[k]: successful_costs(v) for k, v in groups.items()},
             "tool-tip path length (cm)",
-            f"Region {region}: path cost (successful trials)",
-            plot_dir / f"region{region}_cost.png",
+            f"{name}: path cost (successful trials)",
+            plot_dir / f"{stem}_cost.png",
         ),
     ]
     t_max = max(t["time_s"] for v in groups.values() for t in v)
@@ -125,8 +138,8 @@ def write_region_plots(region: int, groups: Groups, plot_dir: Path) -> list[Path
         plots.anytime_plot(
             {lab[k]: [t["progress"] for t in v] for k, v in groups.items()},
             t_max,
-            f"Region {region}: anytime cost (median over trials)",
-            plot_dir / f"region{region}_anytime.png",
+            f"{name}: anytime cost (median over trials)",
+            plot_dir / f"{stem}_anytime.png",
         )
     )
     # one query for all planners: the one solved by the most planners (ties: task space, lowest id)
@@ -136,15 +149,15 @@ def write_region_plots(region: int, groups: Groups, plot_dir: Path) -> list[Path
             if t["success"] and t.get("joint_path"):
                 solved[(t["space"], t["query"])].setdefault(k, t)
     profiles: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    title = f"Region {region}: manipulability along the path (no solved query)"
+    title = f"{name}: manipulability along the path (no solved query)"
     if solved:
         space, query = max(solved, key=lambda sq: (len(solved[sq]), -space_rank(sq[0])[0], -sq[1]))
         for k, t in solved[(space, query)].items():
             prof = manipulability_profile(t)
             if prof is not None:
                 profiles[lab[k]] = prof
-        title = f"Region {region}, query {query} ({space} space): manipulability along the path"
-    out.append(plots.manipulability_plot(profiles, title, plot_dir / f"region{region}_manipulability.png"))
+        title = f"{name}, query {query} ({space} space): manipulability along the path"
+    out.append(plots.manipulability_plot(profiles, title, plot_dir / f"{stem}_manipulability.png"))
     return out
 
 
@@ -196,33 +209,36 @@ def write_leaderboard(
         command += "" if n_boot == stats.N_BOOTSTRAP else f" n_boot={n_boot}"
         command += "" if site else " site=false"
         command += " mixed_commits=true" if mixed_commits else ""
-    grouped = group_trials(loaded.records)
+    tables = tables_of(loaded.records)
     written: list[Path] = []
     all_rows: list[Record] = []
-    plot_files: dict[int, list[str]] = {}
-    for region, groups in grouped.items():
-        rows = region_rows(region, groups, n_boot)
+    plot_files: dict[TableKey, list[str]] = {}
+    for key, groups in tables.items():
+        rows = region_rows(key.region, groups, n_boot)
+        for r in rows:
+            r.update(table=key.stem, tower_variant=key.slice.tower_variant)
         all_rows += rows
         recs = [t for v in groups.values() for t in v]
-        md = out / f"region{region}.md"
-        md.write_text(render_region_markdown(region, rows, recs, loaded, command, n_boot), encoding="utf-8")
-        cs = out / f"region{region}.csv"
+        md = out / f"{key.stem}.md"
+        text = render_region_markdown(key.region, rows, recs, loaded, command, n_boot, title=key.title)
+        md.write_text(text, encoding="utf-8")
+        cs = out / f"{key.stem}.csv"
         cs.write_text(render_csv(rows), encoding="utf-8")
         written += [md, cs]
         if make_plots:
-            pngs = write_region_plots(region, groups, out / "plots")
-            plot_files[region] = [p.relative_to(out).as_posix() for p in pngs]
+            pngs = write_region_plots(key.region, groups, out / "plots", key.stem, key.title)
+            plot_files[key] = [p.relative_to(out).as_posix() for p in pngs]
             written += pngs
     combined = out / "leaderboard.csv"
     combined.write_text(render_csv(all_rows), encoding="utf-8")
     index = out / "index.md"
-    index.write_text(render_index(list(grouped), plot_files, loaded.records, loaded, command), encoding="utf-8")
+    index.write_text(render_index(list(tables), plot_files, loaded.records, loaded, command), encoding="utf-8")
     written += [combined, index]
     if site:
         written += write_site(
             out,
             loaded,
-            grouped,
+            tables,
             all_rows,
             plot_files=plot_files,
             results_dir=results_dir,

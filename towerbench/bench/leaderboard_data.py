@@ -27,7 +27,7 @@ from towerbench.errors import ConfigError
 log = logging.getLogger(__name__)
 
 RESULTS_NAME = results.RESULTS_NAME
-SPACE_ORDER = ("task", "joint")
+SPACE_ORDER = ("task", "joint", "task_free")
 
 Record = dict[str, Any]
 #: ``{variant: [records]}`` of one table, in leaderboard order.
@@ -145,6 +145,88 @@ def commits(records: Iterable[Record]) -> dict[str, int]:
     for r in records:
         counts[commit_label(r)] += 1
     return dict(sorted(counts.items()))
+
+
+@dataclass(frozen=True)
+class Slice:
+    """One family of leaderboard tables: a tier (planning space) on one tower.
+
+    Attributes:
+        space: The tier's planning space (``task``, ``joint``, ``task_free``).
+        tower_variant: A held-out tower variant (:mod:`towerbench.tower.variants`), None for the benchmark tower.
+    """
+
+    space: str
+    tower_variant: str | None = None
+
+    @property
+    def is_main(self) -> bool:
+        """The paper's setting: task tier on the benchmark tower (its tables are ``region<r>.md``)."""
+        return self.space == "task" and self.tower_variant is None
+
+    def sort_key(self) -> tuple[Any, ...]:
+        """Main slice first, then tiers in :data:`SPACE_ORDER`, benchmark tower before variants."""
+        return (space_rank(self.space), self.tower_variant is not None, self.tower_variant or "")
+
+
+@dataclass(frozen=True)
+class TableKey:
+    """One leaderboard table: a region within a :class:`Slice`."""
+
+    region: int
+    slice: Slice
+
+    @property
+    def stem(self) -> str:
+        """File stem: ``region<r>[.<tier>][.<variant>]`` (the main slice keeps ``region<r>``)."""
+        parts = [f"region{self.region}"]
+        if self.slice.space != "task":
+            parts.append(self.slice.space)
+        if self.slice.tower_variant:
+            parts.append(self.slice.tower_variant)
+        return ".".join(parts)
+
+    @property
+    def title(self) -> str:
+        """Heading: ``Region 2``, ``Region 2, joint tier``, ``Region 2, task tier, held-out tower k_bracing``."""
+        out = f"Region {self.region}"
+        if not self.slice.is_main:
+            out += f", {self.slice.space} tier"
+        if self.slice.tower_variant:
+            out += f", held-out tower `{self.slice.tower_variant}`"
+        return out
+
+
+def slice_of(record: Record) -> Slice:
+    """The slice a record belongs to (its space and tower variant)."""
+    return Slice(str(record.get("space", "task")), record.get("tower_variant"))
+
+
+def slice_records(records: Iterable[Record]) -> dict[Slice, list[Record]]:
+    """The leaderboard's records by slice, main slice first.
+
+    Trials on a ``tuning`` split are left out: defaults are chosen on them, so they are not reported as
+    results (``docs/planners.md`` reports them). Legacy records without a split are kept.
+    """
+    out: dict[Slice, list[Record]] = defaultdict(list)
+    n_tuning = 0
+    for rec in records:
+        if rec.get("split") == "tuning":
+            n_tuning += 1
+            continue
+        out[slice_of(rec)].append(rec)
+    if n_tuning:
+        log.info("left out %d tuning-split trials (the leaderboard reports test splits)", n_tuning)
+    return dict(sorted(out.items(), key=lambda kv: kv[0].sort_key()))
+
+
+def tables_of(records: Iterable[Record]) -> dict[TableKey, Groups]:
+    """Every leaderboard table: ``{TableKey: {variant: [records]}}``, main slice first, then by region."""
+    out: dict[TableKey, Groups] = {}
+    for sl, recs in slice_records(records).items():
+        for region, groups in group_trials(recs).items():
+            out[TableKey(region, sl)] = groups
+    return out
 
 
 def check_commits(records: Iterable[Record], *, mixed_commits: bool = False) -> None:

@@ -83,6 +83,8 @@ def summarize(
     costs = successful_costs(trials)
     t_q, c_q = time_by_query(trials), cost_by_query(trials)
     n_success = sum(bool(t["success"]) for t in trials)
+    # records from before executability have no geometric_success: their success was the geometric one
+    n_geometric = sum(bool(t.get("geometric_success", t["success"])) for t in trials)
     time_ci = stats.stratified_bootstrap_ci(t_q, np.random.default_rng(seed), n_boot)
     cost_ci = stats.stratified_bootstrap_ci(c_q, np.random.default_rng(seed), n_boot)
     is_ref = planner == paper.REFERENCE_PLANNER
@@ -111,6 +113,7 @@ def summarize(
         "cost_sd_cm": stats.sample_sd(costs),
         "cost_sd_within_cm": stats.within_query_sd(c_q),
         "success_pct": 100.0 * n_success / len(trials) if trials else math.nan,
+        "geometric_success_pct": 100.0 * n_geometric / len(trials) if trials else math.nan,
         "time_median_s": stats.median(times),
         "time_query_median_s": stats.median(list(stats.per_query_medians(t_q).values())),
         "first_solution_mean_s": stats.mean([t["first_solution_time_s"] for t in trials]),
@@ -271,6 +274,7 @@ MD_COLUMNS: tuple[tuple[str, Callable[[Record], str]], ...] = (
     ("Cost (cm)", _col("cost_mean_cm", ".2f")),
     ("SD", _col("cost_sd_within_cm", ".2f")),
     ("SR (%)", _col("success_pct", ".1f")),
+    ("Geometric SR (%)", _col("geometric_success_pct", ".1f")),
     ("Trials", _col("trials", "d")),
     ("Queries", _col("queries", "d")),
     ("Overall SD (s)", _col("time_sd_s", ".3f")),
@@ -296,6 +300,8 @@ MD_COLUMNS: tuple[tuple[str, Callable[[Record], str]], ...] = (
 #: ``p_*_vs_reference`` are Holm-adjusted over the table's comparisons, ``p_*_raw`` uncorrected.
 CSV_COLUMNS: tuple[str, ...] = (
     "region",
+    "table",
+    "tower_variant",
     "algorithm",
     "planner",
     "space",
@@ -309,6 +315,7 @@ CSV_COLUMNS: tuple[str, ...] = (
     "cost_sd_cm",
     "cost_sd_within_cm",
     "success_pct",
+    "geometric_success_pct",
     "time_median_s",
     "time_query_median_s",
     "first_solution_mean_s",
@@ -339,6 +346,8 @@ CSV_COLUMNS: tuple[str, ...] = (
 
 
 def _csv_value(v: Any) -> str:
+    if v is None:
+        return ""
     if isinstance(v, bool):
         return str(v).lower()
     if isinstance(v, float):
@@ -352,7 +361,7 @@ def render_csv(rows: Sequence[Record]) -> str:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(CSV_COLUMNS)
     for row in rows:
-        w.writerow([_csv_value(row[c]) for c in CSV_COLUMNS])
+        w.writerow([_csv_value(row.get(c)) for c in CSV_COLUMNS])
     return buf.getvalue()
 
 

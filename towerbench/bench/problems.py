@@ -112,6 +112,11 @@ class TowerProblems:
 
         return query_hash(self._queries[query])
 
+    def query_difficulty(self, query: int) -> dict[str, Any] | None:
+        """The screening's difficulty label of ``query`` (None for the legacy frozen sets)."""
+        d = self._queries[query].difficulty
+        return None if d is None else dict(d)
+
     def _get_world(self) -> Any:
         if self._world is None and self.tower_variant is not None:
             from towerbench.tower.variants import variant_world

@@ -374,11 +374,15 @@ class TrialRunner:
             names = source.query_names()
             meta = {"versions": versions(planner_distribution(s.planner))}
             qhash = getattr(source, "query_hash", None)
+            difficulty = getattr(source, "query_difficulty", None)
             plan = [
                 self.base_record(q, r, names[q], params, qhash(q) if qhash else f"name:{names[q]}", meta)
                 for q in self._query_indices(len(names))
                 for r in range(s.runs)
             ]
+            if difficulty is not None:  # informational: the query's content (in query_hash) decides it
+                for b in plan:
+                    b["query_difficulty"] = difficulty(b["query"])
             self._ids = {b["trial_id"] for b in plan}
             with ResultsWriter(self.results_path) as writer:  # opening it quarantines invalid lines
                 done = done_identities(self.results_path)

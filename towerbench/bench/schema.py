@@ -23,7 +23,7 @@ TRIAL_SCHEMA: dict[str, Any] = {
         "region": {"type": "integer", "minimum": 1},
         "query": {"type": "integer", "minimum": 0},
         "query_name": {"type": "string"},
-        "space": {"enum": ["task", "joint"]},
+        "space": {"enum": ["task", "joint", "task_free"]},
         "seed": {"type": "integer"},
         "run": {"type": "integer", "minimum": 0},
         "success": {"type": "boolean"},  # executable success (geometric success and an executable dense path)
@@ -35,6 +35,8 @@ TRIAL_SCHEMA: dict[str, Any] = {
         "manipulability_threshold": _NUM,  # the execution threshold, fraction of C_MAX
         "split": {"enum": ["tuning", "test", None]},  # the screened query set's split (null: legacy frozen set)
         "tower_variant": {"type": ["string", "null"]},  # held-out tower variant (null: the benchmark tower)
+        # the screened query's difficulty label (straight_line_free, detour_ratio, narrow_passage, oracle, space)
+        "query_difficulty": {"type": ["object", "null"]},
         "status": {"type": "string"},
         "time_s": {"type": "number", "minimum": 0},
         "first_solution_time_s": _NUM,

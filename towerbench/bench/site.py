@@ -35,7 +35,15 @@ import numpy as np
 
 from towerbench.bench import results, stats
 from towerbench.bench.config import NAMED_QUERIES
-from towerbench.bench.leaderboard_data import RESULTS_NAME, Groups, LoadedResults, Record, group_named, trial_id
+from towerbench.bench.leaderboard_data import (
+    RESULTS_NAME,
+    Groups,
+    LoadedResults,
+    Record,
+    TableKey,
+    group_named,
+    trial_id,
+)
 from towerbench.bench.leaderboard_tables import named_rows
 from towerbench.bench.variants import BUDGET_FIELDS, variant_suffixes
 
@@ -274,10 +282,10 @@ def _section(
 def site_data(
     site_dir: Path,
     loaded: LoadedResults,
-    grouped: Mapping[int, Groups],
+    grouped: Mapping[int, Groups] | Mapping[TableKey, Groups],
     rows: Sequence[Record],
     *,
-    plot_files: Mapping[int, Sequence[str]] | None = None,
+    plot_files: Mapping[Any, Sequence[str]] | None = None,
     results_dir: str | Path | None = None,
     n_boot: int = stats.N_BOOTSTRAP,
     command: str = "",
@@ -292,18 +300,16 @@ def site_data(
         return trial_entry(rec, label, profile, dirs, site_dir)
 
     sections = []
-    for region, groups in grouped.items():
-        region_rows = [r for r in rows if r["region"] == region]
+    for key, groups in grouped.items():
+        if isinstance(key, TableKey):  # a tier or held-out tower of a region: its own section
+            sid, title, region = key.stem, key.title, key.region
+            table_rows = [r for r in rows if r.get("table", f"region{r['region']}") == sid]
+        else:
+            sid, title, region = f"region{key}", f"Region {key}", int(key)
+            table_rows = [r for r in rows if r["region"] == region]
         sections.append(
             _section(
-                f"region{region}",
-                f"Region {region}",
-                groups,
-                region_rows,
-                SUMMARY_COLUMNS,
-                trials,
-                make_trial,
-                (plot_files or {}).get(region, ()),
+                sid, title, groups, table_rows, SUMMARY_COLUMNS, trials, make_trial, (plot_files or {}).get(key, ())
             )
         )
     named = named_rows(loaded.records, n_boot)
@@ -386,10 +392,10 @@ def asset_text(name: str) -> str:
 def write_site(
     out_dir: str | Path,
     loaded: LoadedResults,
-    grouped: Mapping[int, Groups],
+    grouped: Mapping[int, Groups] | Mapping[TableKey, Groups],
     rows: Sequence[Record],
     *,
-    plot_files: Mapping[int, Sequence[str]] | None = None,
+    plot_files: Mapping[Any, Sequence[str]] | None = None,
     results_dir: str | Path | None = None,
     n_boot: int = stats.N_BOOTSTRAP,
     command: str = "",
@@ -401,9 +407,10 @@ def write_site(
     Args:
         out_dir: The leaderboard's output directory (the page goes to its ``site`` sub-directory).
         loaded: The loaded results (provenance, and the named-query runs).
-        grouped: ``{region: {variant: [records]}}`` of the frozen query sets, in leaderboard order.
+        grouped: ``{region: {variant: [records]}}`` of the frozen query sets, or ``{TableKey: ...}`` (one section
+            per tier and held-out tower of a region), in leaderboard order.
         rows: The regions' summary rows (:func:`~towerbench.bench.leaderboard_tables.region_rows`), in order.
-        plot_files: ``{region: [plot paths relative to out_dir]}``; the page links them from ``../``.
+        plot_files: ``{key of grouped: [plot paths relative to out_dir]}``; the page links them from ``../``.
         results_dir: Where the ``results.jsonl`` files are, to find each trial's MCAP recording.
         n_boot: Bootstrap resamples of the named-query rows' intervals.
         command: The generation command shown in the provenance.
