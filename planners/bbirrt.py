@@ -12,7 +12,8 @@ Two more ablations show which ingredient buys what (issue 12): ``bbirrt_no_objec
 objective": BAS + informed, nearest-neighbour selection) and ``bbirrt_no_informed`` ("objective without
 informed": BAS + objective, uniform sampling after the first solution). ``objective_cost: true`` on any of
 them reads the objective as the cost the tree minimises (choose-parent and rewiring) instead of only the
-node-selection rule.
+node-selection rule; ``bbirrt_cost`` is BBI-RRT* Connect read that way (its own row in the leaderboard,
+beside ``bbirrt``'s expansion-only reading).
 """
 
 from __future__ import annotations
@@ -64,3 +65,10 @@ class BBIRRTNoInformed(RRTStarConnectCore):
 
     name: ClassVar[str] = "bbirrt_no_informed"
     defaults: ClassVar[dict[str, Any]] = {**RRTStarConnectCore.defaults, "informed": False}
+
+
+class BBIRRTCost(RRTStarConnectCore):
+    """BBI-RRT* Connect with the multi-constraint objective as the tree's cost (choose-parent and rewiring)."""
+
+    name: ClassVar[str] = "bbirrt_cost"
+    defaults: ClassVar[dict[str, Any]] = {**RRTStarConnectCore.defaults, "objective_cost": True}

@@ -175,19 +175,21 @@ def render_difficulty_markdown(groups: Groups) -> list[str]:
 
 # --------------------------------------------------------------------------- files
 def render_named_table(rows: Sequence[Record]) -> list[str]:
-    """Markdown of :func:`named_rows` next to the paper's Table 6 (Test A)."""
+    """Markdown of :func:`named_rows` next to the paper's Table 6 (Test A), both execution modes."""
     if not rows:
         return []
     out = [
         "## Tests A and B (Region 1, named queries), measured, with simulated execution",
         "",
-        "| Query | Algorithm | Trials | Time (s) | Cost (cm) | SR (%) | Execution success (%) | Outcomes "
+        "| Query | Algorithm | Trials | Time (s) | Cost (cm) | SR (%) | Execution success, dense (%) | Outcomes "
+        "| Execution success, waypoints (%) | Outcomes, waypoints "
         "| Paper time (s) † | Paper cost † | Paper SR (%) † | Paper execution (%) † | Planner |",
-        "|---|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---|",
+        "|---|---|---:|---:|---:|---:|---:|---|---:|---|---:|---:|---:|---:|---|",
     ]
     for r in rows:
         paper_cells = [NA] * 4 if r["paper_t6"] is None else table6_cells(r["paper_t6"])
         outcomes = ", ".join(f"{k} {v}" for k, v in r["execution_reasons"].items()) or NA
+        outcomes_wp = ", ".join(f"{k} {v}" for k, v in r.get("execution_reasons_waypoints", {}).items()) or NA
         cells = [
             r["query_name"],
             r["algorithm"],
@@ -197,16 +199,20 @@ def render_named_table(rows: Sequence[Record]) -> list[str]:
             fmt(".0f")(r["success_pct"]),
             fmt(".0f")(r["execution_pct"]),
             outcomes,
+            fmt(".0f")(r.get("execution_waypoints_pct")),
+            outcomes_wp,
             *paper_cells,
             f"`{r['label']}`",
         ]
         out.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     out += [
         "",
-        "Execution success: trials whose planned path, time-parameterised with TOPP-RA and executed with "
-        "PyBullet position control, ran without contact, near-singular configuration (manipulability "
-        "< 0.05 C_MAX) or tracking error > 0.02 rad, over all trials (a planning failure counts as an "
-        "execution failure). Outcomes: of the executed paths.",
+        "SR: executable success (the dense path is collision-free, at or above 0.05 C_MAX and on one IK branch). "
+        "Execution success, over all trials (a planning failure counts as an execution failure), in PyBullet "
+        "position control without contact, near-singular configuration (manipulability < 0.05 C_MAX) or "
+        "tracking error > 0.02 rad: *dense* tracks the dense path the motion check validated, time-parameterised "
+        "with TOPP-RA; *waypoints* moves point to point in joint space between the planner's waypoints' joint "
+        "vectors (what a controller does with the list of joint waypoints). Outcomes: of the executed paths.",
         "",
     ]
     return out
@@ -251,6 +257,26 @@ def _params_lines(records: Sequence[Record]) -> list[str]:
     return out
 
 
+def first_solution_check(rows: Sequence[Record], baseline: str = "ompl_rrt_connect") -> list[str]:
+    """One generated sentence: is bbirrt's median first-solution time below OMPL RRTConnect's median total time?
+
+    Both are medians over queries of per-query medians, on the same queries, checker and budget (the table's).
+    """
+    ref = next((r for r in rows if r["planner"] == paper.REFERENCE_PLANNER and r["label"] == r["planner"]), None)
+    base = next((r for r in rows if r["planner"] == baseline and r["label"] == r["planner"]), None)
+    if ref is None or base is None:
+        return []
+    first, total = ref["first_solution_median_s"], base["time_query_median_s"]
+    if not (math.isfinite(first) and math.isfinite(total)):
+        return []
+    verdict = "below" if first < total else "not below"
+    return [
+        f"First solution: `{paper.REFERENCE_PLANNER}`'s median first-solution time ({first:.4f} s) is {verdict} "
+        f"`{baseline}`'s median total planning time ({total:.4f} s) in this table.",
+        "",
+    ]
+
+
 def render_region_markdown(
     region: int,
     rows: Sequence[Record],
@@ -273,6 +299,7 @@ def render_region_markdown(
         *provenance_lines(records, loaded, command),
         "",
         markdown_table(rows),
+        *first_solution_check(rows),
         "Per query, then across queries: a row's trials are queries × seeds, so the SD columns are the "
         "pooled within-query SDs (a planner's run-to-run spread on one problem, what the paper's SD over 50 "
         "runs of one scenario measures); Overall SD also mixes in the differences between queries. Time: mean "

@@ -127,6 +127,7 @@ PLANNER_TO_PAPER: dict[str, tuple[str, bool]] = {
 #: Fixed row order of the leaderboard; planners not listed follow alphabetically.
 PLANNER_ORDER: tuple[str, ...] = (
     "bbirrt",
+    "bbirrt_cost",
     "bbirrt_no_objective",
     "bbirrt_no_informed",
     "bas_rrt_star_connect",

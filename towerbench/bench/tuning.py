@@ -216,21 +216,37 @@ def tune(
 
 
 def tune_main(argv: Sequence[str]) -> int:
-    """``towerbench tune [seeds=3] [time_limit=2.0] [out=tuning_results] [doc=docs/planners.md] [params=...]``."""
+    """``towerbench tune [seeds=3] [time_limit=2.0] [out=tuning_results] [doc=docs/planners.md] [params=...]
+    [regions=[1,2,3]]`` (``doc=null``: print the table only)."""
     from towerbench.args import parse_overrides
     from towerbench.planner import get_planner_class
 
     o = parse_overrides(
         argv,
-        {"seeds": 3, "time_limit": 2.0, "out": "tuning_results", "doc": "docs/planners.md", "params": None},
+        {
+            "seeds": 3,
+            "time_limit": 2.0,
+            "out": "tuning_results",
+            "doc": "docs/planners.md",
+            "params": None,
+            "regions": [1, 2, 3],
+        },
         command="tune",
+        nullable=("doc",),
     )
     if not isinstance(o["seeds"], int) or isinstance(o["seeds"], bool) or o["seeds"] < 1:
         raise ConfigError(f"tune: seeds must be an integer >= 1, got {o['seeds']!r}")
     params = o["params"]
     if isinstance(params, str):
         params = [params]
-    scores, chosen = tune(seeds=o["seeds"], time_limit=float(o["time_limit"]), out_dir=o["out"], params=params)
+    regions = o["regions"]
+    scores, chosen = tune(
+        regions=[int(r) for r in regions],
+        seeds=o["seeds"],
+        time_limit=float(o["time_limit"]),
+        out_dir=o["out"],
+        params=params,
+    )
     defaults = dict(get_planner_class(TUNED_PLANNER)().params)
     block = render_table(scores, chosen, defaults)
     if o["doc"]:
