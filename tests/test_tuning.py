@@ -53,6 +53,11 @@ def test_choose_success_first_then_cost_tolerance_then_time() -> None:
     assert tuning.choose([S(5, 0.96, 1.0, 0.001), S(10, 1.0, 1.0, 0.01)]).value == 10
     # a setting that never succeeds has no cost; it cannot win on time alone
     assert tuning.choose([S(0, 0.0, math.nan, 0.001), S(10, 1.0, 1.3, 0.5)]).value == 10
+    # times within 25 % of the fastest are tied: the current default wins the tie, else the fastest
+    tied = [S(3, 1.0, 1.0, 0.054), S(10, 1.0, 1.0, 0.066), S(30, 1.0, 1.0, 0.060)]
+    assert tuning.choose(tied, default=10).value == 10
+    assert tuning.choose(tied).value == 3
+    assert tuning.choose([S(3, 1.0, 1.0, 0.040), S(10, 1.0, 1.0, 0.066)], default=10).value == 3
     with pytest.raises(ConfigError):
         tuning.choose([])
 

@@ -15,7 +15,8 @@ query sets (``assets/queries/region<N>.tuning.json``), never on the test split t
    from the query file: a planner-independent reference) — as the median over queries; and the median over
    queries of the per-query median planning time;
 3. the rule (:func:`choose`): the settings within one trial of the best executable success; of those, the
-   ones whose relative cost is within :data:`COST_TOLERANCE` of the lowest; of those, the fastest.
+   ones whose relative cost is within :data:`COST_TOLERANCE` of the lowest; of those, the fastest, where
+   median times within :data:`TIME_TOLERANCE` of it are tied and the current default wins a tie.
 
 It writes the per-setting table between the ``<!-- tuning:begin -->`` / ``<!-- tuning:end -->`` markers of
 ``docs/planners.md`` with the chosen values; the code's defaults are then set to them by hand (the table
@@ -43,6 +44,8 @@ CANDIDATES: dict[str, tuple[Any, ...]] = {
 }
 #: Relative costs within this fraction of the lowest count as tied (then the fastest setting wins).
 COST_TOLERANCE = 0.02
+#: Median times within this fraction of the fastest count as tied (then the current default is kept).
+TIME_TOLERANCE = 0.25
 #: The planner whose defaults are tuned (the family shares them).
 TUNED_PLANNER = "bbirrt"
 BEGIN, END = "<!-- tuning:begin -->", "<!-- tuning:end -->"
@@ -94,8 +97,12 @@ def score(param: str, value: Any, records: Sequence[Mapping[str, Any]], oracle_c
     )
 
 
-def choose(scores: Sequence[SettingScore]) -> SettingScore:
+def choose(scores: Sequence[SettingScore], default: Any = None) -> SettingScore:
     """The chosen setting: within one trial of the best success, cost within the tolerance, then the fastest.
+
+    Median times within :data:`TIME_TOLERANCE` of the fastest count as tied (on a loaded 2-core machine the
+    same setting measured twice differed by a third); among tied settings the current ``default`` is kept,
+    so a default changes only on clear evidence.
 
     Raises:
         ConfigError: No scores.
@@ -109,7 +116,12 @@ def choose(scores: Sequence[SettingScore]) -> SettingScore:
     if finite:
         low = min(finite)
         ok = [s for s in ok if math.isfinite(s.relative_cost) and s.relative_cost <= low * (1 + COST_TOLERANCE)]
-    return min(ok, key=lambda s: (s.time_median_s, s.relative_cost))
+    fastest = min(s.time_median_s for s in ok)
+    tied = [s for s in ok if s.time_median_s <= fastest * (1 + TIME_TOLERANCE)]
+    for s in tied:
+        if default is not None and s.value == default:
+            return s
+    return min(tied, key=lambda s: (s.time_median_s, s.relative_cost))
 
 
 def oracle_lengths_cm(regions: Sequence[int], split: str = "tuning") -> dict[tuple[int, int], float]:
@@ -202,7 +214,7 @@ def tune(
     if unknown:
         raise ConfigError(f"tune: cannot tune {unknown}; tunable: {sorted(CANDIDATES)}")
     oracle = oracle_lengths_cm(regions)
-    get_planner_class(TUNED_PLANNER)  # fail early on a broken install
+    defaults = dict(get_planner_class(TUNED_PLANNER)().params)
     scores: list[SettingScore] = []
     chosen: dict[str, SettingScore] = {}
     for param in names:
@@ -211,7 +223,7 @@ def tune(
             for v in CANDIDATES[param]
         ]
         scores += mine
-        chosen[param] = choose(mine)
+        chosen[param] = choose(mine, defaults.get(param))
     return scores, chosen
 
 
