@@ -11,6 +11,7 @@ defaults:
 region: 2              # tower region 1 | 2 | 3 (a plain key, not a group: region=2 and -m region=1,2,3 work)
 
 space: task            # task (3-D tool-tip position, fixed orientation) | joint (6-D)
+                       # | task_free (4-D: tool-tip position + tool rotation about its axis, as psi*L in m)
 time_limit: 5.0        # s per trial
 stop_at_first: false   # stop at the first exact solution
 max_iterations: null   # iteration cap per trial (null: none)

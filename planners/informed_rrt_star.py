@@ -36,7 +36,7 @@ class InformedRRTStar(Planner):
     """Informed RRT* (single tree, path-length objective)."""
 
     name: ClassVar[str] = "informed_rrt_star"
-    spaces: ClassVar[tuple[str, ...]] = ("task", "joint")
+    spaces: ClassVar[tuple[str, ...]] = ("task", "joint", "task_free")
     defaults: ClassVar[dict[str, Any]] = {
         # single tree: needs more iterations than the bidirectional planners for a first solution
         "iter_max": 1000,

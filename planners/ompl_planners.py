@@ -62,6 +62,8 @@ class OMPLPlanner(Planner):
     parameters a ``None`` value leaves OMPL's default untouched.
     """
 
+    #: Every tier: the bridge builds a real-vector space of the problem's dimension and bounds.
+    spaces: ClassVar[tuple[str, ...]] = ("task", "joint", "task_free")
     #: Name of the class in ``ompl.geometric``.
     ompl_class: ClassVar[str] = ""
     #: OMPL's RNG is seeded once per process (the wheel ignores later seeds): one fresh process per trial.

@@ -4,7 +4,8 @@ Every kernel is ``cache=True``: the first process on a machine compiles it (seco
 seconds in all), later processes load it from numba's cache. Either way the first call pays, so a
 benchmark calls :func:`warm_up` once per process before its first timed trial: it calls each kernel
 through the same Python entry points the problem uses (:class:`~towerbench.collision.FastChecker`,
-:class:`~towerbench.robot.ik_compiled.TaskEdge`, :func:`~towerbench.robot.ik_compiled.ik_branch_compiled`,
+:class:`~towerbench.robot.ik_compiled.TaskEdge`, :class:`~towerbench.robot.task_free_compiled.TaskFreeEdge`,
+:func:`~towerbench.robot.ik_compiled.ik_branch_compiled`,
 :func:`~towerbench.robot.fk_compiled.manipulability_compiled`) on tiny inputs of the real dtypes and
 layouts, so a later real call finds its signature compiled and never compiles again.
 
@@ -21,19 +22,23 @@ import numpy as np
 from numba.core.dispatcher import Dispatcher
 
 from towerbench.collision import compiled as collision_compiled
+from towerbench.collision import distance as collision_distance
+from towerbench.collision import screen as collision_screen
 from towerbench.collision.fast import FastChecker, SceneData
-from towerbench.robot import fk_compiled, ik_compiled, sweep
+from towerbench.robot import fk_compiled, ik_compiled, sweep, task_free_compiled
 from towerbench.robot.fk_compiled import manipulability_compiled
 from towerbench.robot.ik_compiled import TaskEdge, ik_branch_compiled
 from towerbench.robot.kinematics import branch_of, fk
 from towerbench.robot.mdh import HOME_Q
 from towerbench.robot.sweep import joint_sweep_radii
+from towerbench.robot.task_free_compiled import TaskFreeEdge
 from towerbench.tower.primitives import Box, Cylinder
 
 log = logging.getLogger(__name__)
 
 #: The modules that define the kernels :func:`warm_up` covers.
-KERNEL_MODULES: tuple[ModuleType, ...] = (collision_compiled, fk_compiled, sweep, ik_compiled)
+KERNEL_MODULES: tuple[ModuleType, ...] = (collision_compiled, fk_compiled, sweep, ik_compiled, task_free_compiled)
+KERNEL_MODULES += (collision_distance, collision_screen)  # the environments' clearances and motion screen
 
 
 def dispatchers() -> dict[str, Dispatcher]:
@@ -70,6 +75,12 @@ def warm_up() -> float:
     checker.edge_free(qs)
     checker.min_distance_batch(qs)
     checker.sphere_centers(qs[0])
+    # the environments' link clearances, tool tip and two-stage motion screen
+    clearances = collision_distance.LinkClearances(_tiny_scene())
+    clearances(qs[0])
+    clearances.batch(qs)
+    clearances.tool_tip(qs[0])
+    collision_screen.MotionScreen(checker, clearances).first_flag(qs, 1)
     # task-space IK and edges, through the same calls :class:`towerbench.problem.PlanningProblem` makes
     tcp = fk(HOME_Q)
     branch = int(branch_of(HOME_Q))
@@ -80,6 +91,14 @@ def warm_up() -> float:
     t, coarse, _ = edge.coarse(a, b, 0.0025)
     edge.refine(a, b, t, coarse, 0.0025)
     edge.joints(a, b, 0.0025)
+    # the task_free tier's edges (4-D states: position and ψ · L)
+    free = TaskFreeEdge(tcp[:3, :3], np.eye(4), branch, joint_sweep_radii())
+    a4, b4 = np.r_[a, 0.0], np.r_[b, 0.01]
+    free.ik(a4)
+    free.ik_batch(np.stack([a4, b4]))
+    t, coarse, _ = free.coarse(a4, b4, 0.0025)
+    free.refine(a4, b4, t, coarse, 0.0025)
+    free.joints(a4, b4, 0.0025)
     ik_branch_compiled(tcp[None], branch)
     manipulability_compiled(HOME_Q)
     elapsed = time.perf_counter() - t0

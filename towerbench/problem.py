@@ -1,19 +1,23 @@
 """The planning problem over the tower world (implements :class:`towerbench.problem_api.ProblemAPI`).
 
-Two spaces:
+Three spaces:
 
 * ``task`` — the paper's formulation: a state is the tool-tip position (world frame, 3-D) with the
   query's fixed tool orientation; it maps to joints by analytic IK on the query's fixed branch, so
   every planner sees the same problem. A state is valid when IK succeeds inside the joint limits and
   the configuration is collision-free.
 * ``joint`` — the 6-D configuration space inside the joint limits (the OMPL standard).
+* ``task_free`` — ``task`` plus a rotation ψ of the tool about its own axis: a state is
+  ``(x, y, z, ψ · L)`` (:mod:`towerbench.robot.task_free_compiled`: the lever ``L``, why IK stays on the
+  query's branch, and why for this arm ψ is joint 6 alone); start and goal have ψ = 0.
 
 Motion validity never steps over a thin member: consecutive checked configurations are chosen so that
 no point of the arm moves more than ``max_sweep`` (default 2.5 mm, half the thinnest 5 mm flange).
 In joint space the bound is the global ``Σ_i r_i |Δq_i|`` (``r_i`` bounds the distance of any arm point
 from joint axis ``i``); in task space the straight end-effector segment is sampled and refined until the
 tighter configuration-dependent bound of :mod:`towerbench.robot.sweep` holds for every step; if IK jumps
-(a branch discontinuity near a singularity) the motion is invalid.
+(a branch discontinuity near a singularity) the motion is invalid. ``task_free`` edges move the tool tip on
+the straight segment and ψ linearly, refined by the same bound with ψ included in joint 6.
 """
 
 from __future__ import annotations
@@ -36,10 +40,11 @@ from towerbench.robot.ik_compiled import (
     ik_branch_compiled,
 )
 from towerbench.robot.sweep import MAX_LINK_RADIUS, edge_sweeps, joint_sweep_radii
+from towerbench.robot.task_free_compiled import PSI_BOUND, PSI_LENGTH, TaskFreeEdge
 from towerbench.types import BoolArray, FloatArray, State
 from towerbench.world import World
 
-SPACES = ("task", "joint")
+SPACES = ("task", "joint", "task_free")
 COLLISION_BACKENDS = ("fast", "exact")
 #: Longest distance any arm point may move between two checked configurations (m).
 DEFAULT_MAX_SWEEP = 0.0025
@@ -101,7 +106,7 @@ class PlanningProblem:
     Args:
         world: The world (owns the PyBullet client); the problem never exposes it to planners.
         query: The start/goal query.
-        space: ``"task"`` or ``"joint"``.
+        space: ``"task"``, ``"joint"`` or ``"task_free"``.
         max_sweep: Largest arm-point displacement between checked configurations (m).
         validate: Check start and goal on construction and raise :class:`InvalidStateError`.
         collision: ``"fast"`` (conservative numba sphere checker, the default for planning) or
@@ -137,15 +142,22 @@ class PlanningProblem:
         self.n_ik_failures = 0
         base_rot = world.base_pose[:3, :3]
         self._tool_rot_base = base_rot.T @ np.asarray(query.tool_rotation, float)
-        self._task_edge = TaskEdge(self._tool_rot_base, world.base_pose, query.branch, self._radii)
-        if space == "task":
-            self.dim = 3
+        edge_cls = TaskFreeEdge if space == "task_free" else TaskEdge
+        self._task_edge: TaskEdge | TaskFreeEdge = edge_cls(
+            self._tool_rot_base, world.base_pose, query.branch, self._radii
+        )
+        if space != "joint":
             shoulder = world.base_pose[:3, :3] @ np.array([0.0, 0.0, rb.MDH_D[0]]) + world.base_pose[:3, 3]
             reach = arm_reach()
             self.lower = shoulder - reach
             self.upper = shoulder + reach
             self.start = np.asarray(query.start_position, float).copy()
             self.goal = np.asarray(query.goal_position, float).copy()
+            if space == "task_free":  # ψ · L in [-π L, π L]; start and goal at the query's rotation (ψ = 0)
+                w = PSI_BOUND * PSI_LENGTH
+                self.lower, self.upper = np.r_[self.lower, -w], np.r_[self.upper, w]
+                self.start, self.goal = np.r_[self.start, 0.0], np.r_[self.goal, 0.0]
+            self.dim = len(self.lower)
             self.resolution = self.max_sweep
         else:
             self.dim = 6
@@ -202,7 +214,7 @@ class PlanningProblem:
 
     # ------------------------------------------------------------------ ProblemAPI
     def to_joints(self, x: State) -> FloatArray | None:
-        """Joint vector of state ``x`` (task: IK on the query's branch), or None if unreachable."""
+        """Joint vector of state ``x`` (task, task_free: IK on the query's branch), or None if unreachable."""
         if self.space == "joint":
             return np.asarray(x, float)
         return self._task_edge.ik(x)
@@ -210,11 +222,15 @@ class PlanningProblem:
     def to_joints_batch(self, xs: FloatArray) -> FloatArray:
         """Joint vectors of rows of ``xs``; rows without IK are NaN."""
         xs = np.atleast_2d(np.asarray(xs, float))
+        if self.space == "task_free":
+            return self._task_edge.ik_batch(xs)  # type: ignore[union-attr]
         return xs.copy() if self.space == "joint" else self._ik(xs)
 
     def ee_position(self, x: State) -> FloatArray:
-        """Tool-tip world position of state ``x``."""
-        return np.asarray(x, float).copy() if self.space == "task" else self._world.ee_position(np.asarray(x))
+        """Tool-tip world position of state ``x`` (or of the rows of a batch)."""
+        if self.space == "joint":
+            return self._world.ee_position(np.asarray(x))
+        return np.asarray(x, float)[..., :3].copy()
 
     def _in_bounds(self, xs: FloatArray) -> BoolArray:
         return np.all((xs >= self.lower) & (xs <= self.upper), axis=1)
@@ -261,6 +277,8 @@ class PlanningProblem:
         max_sweep = self.max_sweep if max_sweep is None else max_sweep
         a = np.asarray(a, float)
         b = np.asarray(b, float)
+        if self.space == "task_free":
+            return self._task_edge.joints_reference(a, b, max_sweep)  # type: ignore[union-attr]
         # task space: sample the segment, refine where the arm may move too far per step (the
         # configuration-dependent bound); vectorized subdivision (segments needing k parts get k-1 samples)
         n = max(1, math.ceil(float(np.linalg.norm(b - a)) / max_sweep))
@@ -307,7 +325,7 @@ class PlanningProblem:
         b = np.asarray(b, float)
         if not (self._in_bounds(np.stack([a, b])).all()):
             return False
-        if self.space == "task":
+        if self.space != "joint":
             return self._task_motion_valid(a, b)
         qs = self.edge_joints(a, b)
         return qs is not None and self._configs_free(qs)
@@ -459,7 +477,7 @@ def make_problem(
     Args:
         region: Region id or name.
         query: Index into the region's frozen query set, or a :class:`Query`.
-        space: ``"task"`` or ``"joint"``.
+        space: ``"task"``, ``"joint"`` or ``"task_free"``.
         margin: Collision margin (m) when a new world is created.
         world: Reuse this world (its region and margin win) instead of creating one.
         validate: Raise :class:`InvalidStateError` for an invalid start or goal.

@@ -1,6 +1,6 @@
 """Generator of the screened query sets (maintainers; the benchmark loads the generated files).
 
-One command regenerates a region's sets (``towerbench gen-queries region=<N> [space=task|joint]
+One command regenerates a region's sets (``towerbench gen-queries region=<N> [space=task|joint|task_free]
 [variant=<name>] [n=12] [seed=0]``; ``docs/benchmark.md`` lists the full sequence). Candidates are drawn
 deterministically from ``seed``: a start from a random arm configuration (so IK exists there, on its branch),
 the tool near the tower (within ``near`` of a member, like an operation target), a goal 0.15–0.45 m away with
@@ -43,7 +43,9 @@ from towerbench.world import World
 log = logging.getLogger(__name__)
 
 #: Spaces (tiers) whose query sets the generator screens.
-GEN_SPACES = ("task", "joint")
+GEN_SPACES = ("task", "joint", "task_free")
+#: Name part of each tier in the query names (``r<N>[-<variant>][-<tag>]-<split>-q<k>``; none for ``task``).
+SPACE_TAGS = {"task": None, "joint": "j", "task_free": "tf"}
 
 
 def _candidate(rng: np.random.Generator, world: World) -> tuple[FloatArray, int, FloatArray, FloatArray]:
@@ -102,7 +104,8 @@ def generate_query_sets(
         region: Region id.
         n: Queries per split.
         seed: Candidate seed (deterministic; the oracles' seed too).
-        space: The tier's space (``task`` or ``joint``): endpoints, straight line and oracle are checked there.
+        space: The tier's space (``task``, ``joint`` or ``task_free``): endpoints, straight line and oracle are
+            checked there (``task_free`` endpoints are at the query's tool rotation, ψ = 0).
         variant: A held-out tower variant (:mod:`towerbench.tower.variants`): only a ``test`` split.
         oracles: Oracles (default: :data:`~towerbench.bench.screening.DEFAULT_ORACLES` of ``space``).
         blocked_fraction: Share of queries whose straight line is blocked.
@@ -111,7 +114,7 @@ def generate_query_sets(
         max_attempts: Cap on candidates drawn.
 
     Returns:
-        ``{split: queries}`` (renamed ``r<N>[-<variant>][-j]-<split>-q<k>``) and the screening counts.
+        ``{split: queries}`` (renamed ``r<N>[-<variant>][-j|-tf]-<split>-q<k>``) and the screening counts.
 
     Raises:
         ConfigError: Unknown space or variant, or ``n < 1``.
@@ -142,7 +145,7 @@ def generate_query_sets(
         log.warning("region %d: only %d of %d queries passed the screening", region, counts.kept, n * len(splits))
     labelled = [dataclasses.replace(q, difficulty=d.to_dict()) for q, d in kept]
     parts = assign_splits(labelled, region, splits)
-    prefix = "-".join(p for p in (f"r{region}", variant, "j" if space == "joint" else None) if p)
+    prefix = "-".join(p for p in (f"r{region}", variant, SPACE_TAGS[space]) if p)
     out = {
         split: [dataclasses.replace(q, id=i, name=f"{prefix}-{split}-q{i:02d}") for i, q in enumerate(qs)]
         for split, qs in parts.items()

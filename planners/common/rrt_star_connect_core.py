@@ -330,7 +330,8 @@ class RRTStarConnectCore(Planner):
         "informed": True,
         "objective_cost": False,
     }
-    spaces: ClassVar[tuple[str, ...]] = ("task", "joint")
+    #: Generic in the dimension: the 4-D ``task_free`` tier is Euclidean in metres like ``task``.
+    spaces: ClassVar[tuple[str, ...]] = ("task", "joint", "task_free")
     name: ClassVar[str] = "rrt_star_connect_core"
 
     def _free_sampler(self, problem: ProblemAPI, deadline: Deadline) -> Callable[[np.random.Generator], State]:

@@ -36,7 +36,7 @@ Record = dict[str, Any]
 #: Default budgets (s) of the matched-budget tables.
 DEFAULT_BUDGETS: tuple[float, ...] = (0.01, 0.05, 0.2, 1.0, 2.0)
 #: ``space -> (factor from the planning-space path length to the reported unit, unit)``.
-COST_UNITS: dict[str, tuple[float, str]] = {"task": (100.0, "cm"), "joint": (1.0, "rad")}
+COST_UNITS: dict[str, tuple[float, str]] = {"task": (100.0, "cm"), "joint": (1.0, "rad"), "task_free": (100.0, "cm")}
 #: Tolerance of budget comparisons (s): a first solution at exactly ``b`` counts at ``b``.
 _EPS_S = 1e-9
 

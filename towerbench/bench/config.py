@@ -30,7 +30,8 @@ from towerbench.errors import ConfigError, TowerbenchError, UnknownRegionError
 log = logging.getLogger(__name__)
 
 SCHEMA_NAME = "run_schema"
-SPACES = ("task", "joint")
+#: The planning spaces (tiers), as :data:`towerbench.problem.SPACES` (not imported here: no PyBullet at config time).
+SPACES = ("task", "joint", "task_free")
 #: Entry-point group of problem sources (``name = module:factory``; a factory takes a RunSpec).
 PROBLEMS_GROUP = "towerbench.problems"
 #: The default problem source: a name in the ``towerbench.problems`` entry-point group (plugins add others).
@@ -59,7 +60,8 @@ class RunConfig:
     Attributes:
         planner: Planner group (``planner=<name>``).
         region: Tower region id (``region=<1|2|3>``; a plain key, so ``-m region=1,2,3`` sweeps it).
-        space: ``task`` (3-D tool-tip position) or ``joint`` (6-D).
+        space: ``task`` (3-D tool-tip position), ``joint`` (6-D) or ``task_free`` (tool-tip position and the
+            tool's rotation about its own axis, 4-D; :mod:`towerbench.robot.task_free_compiled`).
         time_limit: Seconds per trial.
         stop_at_first: Stop at the first exact solution.
         max_iterations: Iteration cap per trial (``null``: none).
@@ -266,7 +268,7 @@ def validate(cfg: DictConfig | RunConfig | dict[str, Any]) -> RunSpec:
     region = _region_id(d.get("region"))
     space = d.get("space", "task")
     if space not in SPACES:
-        raise ConfigError(f"space must be one of {SPACES}, got {space!r}")
+        raise ConfigError(f"space must be one of {', '.join(SPACES)}, got {space!r}")
     if space not in planner_cls.spaces:
         raise ConfigError(f"planner {name!r} does not support space {space!r} (it supports {list(planner_cls.spaces)})")
     time_limit = d.get("time_limit", 5.0)
