@@ -352,11 +352,12 @@ def test_named_queries_with_execution_reach_the_leaderboard(tmp_path: Path, plug
     for rec in recs:
         jsonschema.validate(rec, TRIAL_SCHEMA)
         assert rec["execute"] is True and rec["query_file"] == "named"
-        if rec["success"]:
-            assert isinstance(rec["executed"], bool) and rec["execution_reason"] is not None
-            assert rec["execution_duration_s"] > 0
+        if rec["geometric_success"]:  # every geometric success is executed, executable or not, in both modes
+            for suffix, duration in (("", "execution_duration_s"), ("_waypoints", "execution_duration_waypoints_s")):
+                assert isinstance(rec[f"executed{suffix}"], bool) and rec[f"execution_reason{suffix}"] is not None
+                assert rec[duration] > 0
         else:
-            assert rec["executed"] is None
+            assert rec["executed"] is None and rec["executed_waypoints"] is None
     board = tmp_path / "board"
     proc = towerbench(["leaderboard", f"results={tmp_path / 'results'}", f"out={board}", "plots=false"],
                       tmp_path, plugin_dir)

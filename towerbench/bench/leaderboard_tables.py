@@ -231,8 +231,30 @@ def named_rows(records: Sequence[Record], n_boot: int = stats.N_BOOTSTRAP) -> li
             row["query_name"] = qname
             paper_name = paper.display_name(variant.planner).replace(" (stand-in)", "")
             row["paper_t6"] = paper.PAPER_TABLE6.get(paper_name) if qname == "test_a" else None
+            row.update(waypoint_execution_summary(trials))
             rows.append(row)
     return rows
+
+
+def waypoint_execution_summary(trials: Sequence[Record]) -> Record:
+    """:func:`execution_summary` of the joint-waypoint execution mode (``executed_waypoints``).
+
+    Over the ``execute=true`` trials recorded with the waypoint mode (records from before it lack the field);
+    NaN when there are none. A planning failure counts as an execution failure.
+    """
+    runs = [t for t in trials if t.get("execute") and "executed_waypoints" in t]
+    reasons: dict[str, int] = {}
+    for t in runs:
+        if t.get("execution_reason_waypoints") is not None:
+            key = t["execution_reason_waypoints"]
+            reasons[key] = reasons.get(key, 0) + 1
+    return {
+        "execution_waypoints_trials": len(runs),
+        "execution_waypoints_pct": 100.0 * sum(bool(t["executed_waypoints"]) for t in runs) / len(runs)
+        if runs
+        else math.nan,
+        "execution_reasons_waypoints": dict(sorted(reasons.items())),
+    }
 
 
 # --------------------------------------------------------------------------- cell formats

@@ -35,7 +35,16 @@ METRIC_FIELDS = (
     "joint_trajectory_timing",
 )
 #: Record fields of the simulated execution (``None`` when the trial was not executed).
-EXECUTION_FIELDS = ("executed", "execution_reason", "execution_min_manipulability", "execution_duration_s")
+EXECUTION_FIELDS = (
+    "executed",
+    "execution_reason",
+    "execution_min_manipulability",
+    "execution_duration_s",
+    "executed_waypoints",
+    "execution_reason_waypoints",
+    "execution_min_manipulability_waypoints",
+    "execution_duration_waypoints_s",
+)
 
 
 class ProblemSource(Protocol):
@@ -153,22 +162,10 @@ class TowerProblems:
         return path_metrics(problem, path)  # type: ignore[arg-type]
 
     def execute(self, problem: ProblemAPI, path: np.ndarray) -> dict[str, Any]:
-        from towerbench.metrics import TIMING_TOPPRA, joint_trajectory
-        from towerbench.twin.execution import execute_path, path_arclength, time_parameterize
+        """Both execution modes of :func:`towerbench.twin.execution.execution_modes` (dense tracking, waypoints)."""
+        from towerbench.twin.execution import execution_modes
 
-        joints = joint_trajectory(problem, path)  # type: ignore[arg-type]
-        traj = time_parameterize(joints)
-        ex = execute_path(self._get_world(), joints, trajectory=traj)
-        # each row's time: when the TOPP-RA trajectory reaches the row's normalised joint arc length
-        times = np.interp(path_arclength(joints), path_arclength(traj.q), traj.t)
-        return {
-            "executed": bool(ex.success),
-            "execution_reason": ex.reason,
-            "execution_min_manipulability": float(ex.min_manipulability),
-            "execution_duration_s": float(ex.duration),
-            "joint_trajectory_t": np.maximum.accumulate(times).tolist(),
-            "joint_trajectory_timing": TIMING_TOPPRA,
-        }
+        return execution_modes(self._get_world(), problem, path)
 
     def close(self) -> None:
         if self._world is not None:

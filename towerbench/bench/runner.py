@@ -326,8 +326,10 @@ class TrialRunner:
             if s.execute:
                 try:
                     rec.update(source.execute(problem, path))  # type: ignore[attr-defined]
-                except TowerbenchError as err:  # e.g. TOPP-RA found no profile: the execution failed
-                    rec.update(executed=False, execution_reason=f"parameterisation: {err}")
+                except TowerbenchError as err:  # the trajectories could not be made: both modes failed
+                    reason = f"parameterisation: {err}"
+                    rec.update(executed=False, execution_reason=reason, executed_waypoints=False,
+                               execution_reason_waypoints=reason)
         return rec, problem, result, metrics
 
     def executability(self, problem: ProblemAPI, path: np.ndarray) -> dict[str, Any]:

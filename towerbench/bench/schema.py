@@ -62,11 +62,16 @@ TRIAL_SCHEMA: dict[str, Any] = {
         "versions": {"type": "object"},
         "host": {"type": "object"},
         "error": {"type": ["string", "null"]},
-        # simulated execution (run with execute=true; null when not executed)
+        # simulated execution, dense tracking (run with execute=true; null when not executed)
         "executed": {"type": ["boolean", "null"]},
         "execution_reason": {"type": ["string", "null"]},
         "execution_min_manipulability": _NUM,
         "execution_duration_s": _NUM,
+        # the same for the joint-waypoint mode (linear joint interpolation between the waypoints' joint vectors)
+        "executed_waypoints": {"type": ["boolean", "null"]},
+        "execution_reason_waypoints": {"type": ["string", "null"]},
+        "execution_min_manipulability_waypoints": _NUM,
+        "execution_duration_waypoints_s": _NUM,
         "query_file": {"type": ["string", "null"]},
         "execute": {"type": "boolean"},
         # identity and provenance (records written before them lack these fields)

@@ -83,6 +83,8 @@ SUMMARY_COLUMNS: tuple[tuple[str, str, int | None], ...] = (
 )
 #: Extra leading column of the named-query summary.
 NAMED_COLUMN = ("query_name", "Query", None)
+#: Extra trailing column of the named-query summary: the joint-waypoint execution mode.
+NAMED_WAYPOINT_COLUMN = ("execution_waypoints_pct", "Execution, waypoints (%)", 0)
 #: Trial table columns: (trial key, header, decimals; None = text).
 TRIAL_COLUMNS: tuple[tuple[str, str, int | None], ...] = (
     ("label", "Planner", None),
@@ -325,7 +327,7 @@ def site_data(
                 "Tests A and B (region 1, named queries)",
                 merged,
                 named,
-                (NAMED_COLUMN, *SUMMARY_COLUMNS),
+                (NAMED_COLUMN, *SUMMARY_COLUMNS, NAMED_WAYPOINT_COLUMN),
                 trials,
                 make_trial,
             )

@@ -18,6 +18,18 @@
    * tracking: the largest joint error ``|q_ref − q|`` above ``tracking_tol`` (rad).
 
    The first violation ends the run and is the reason.
+
+Two execution modes (:data:`EXECUTION_MODES`), both recorded by a run with ``execute=true``
+(:func:`execution_modes`):
+
+* ``dense`` — the dense joint path the motion check validated (``problem.path_joints``: in task space the IK
+  samples along each straight tool segment), time-parameterised with TOPP-RA (:func:`execute_path`);
+* ``waypoints`` — what a robot controller does with the planner's list of joint waypoints
+  (:func:`execute_waypoints`): straight lines in joint space between consecutive waypoints' joint vectors,
+  each a synchronised time-optimal trapezoidal move that starts and ends at rest within the velocity and
+  acceleration limits (point-to-point, no blending; :func:`waypoint_trajectory`). In joint space this is the
+  planned motion at another timing; in task space the joint-space chord between two IK solutions is *not*
+  the checked straight tool line, so it can touch the tower or pass a singularity the plan did not.
 """
 
 from __future__ import annotations
@@ -25,12 +37,13 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from towerbench import robot as rb
 from towerbench._quiet import quiet_stdout
-from towerbench.errors import ConfigError
+from towerbench.errors import ConfigError, TowerbenchError
 from towerbench.robot.mdh import EFFORT_LIMITS
 from towerbench.types import FloatArray
 from towerbench.world import World, _matrix_to_quat
@@ -43,6 +56,10 @@ SIM_HZ = 240.0
 ACCEL_SAFETY = 0.75
 #: Default singularity threshold as a fraction of ``C_MAX``.
 SINGULAR_FRACTION = 0.05
+#: The execution modes (see the module docstring).
+EXECUTION_MODES = ("dense", "waypoints")
+#: Largest arm-point travel (m) between the monitored samples of a joint-linear waypoint segment.
+WAYPOINT_MAX_SWEEP = 0.0025
 
 
 @dataclass(frozen=True)
@@ -150,6 +167,70 @@ def time_parameterize(
     t = np.arange(0.0, traj.duration + dt, dt)
     t[-1] = min(t[-1], traj.duration)
     return Trajectory(t, traj(t), traj(t, 1), traj(t, 2))
+
+
+def waypoint_trajectory(
+    waypoints: FloatArray,
+    vmax: FloatArray | None = None,
+    amax: FloatArray | None = None,
+    dt: float = 1.0 / SIM_HZ,
+) -> Trajectory:
+    """Point-to-point joint interpolation through ``waypoints``, as a controller runs a list of joint targets.
+
+    Each segment is a straight line in joint space, ``q = q_i + s(t) (q_{i+1} − q_i)``, with a time-optimal
+    trapezoidal (or triangular) profile of ``s`` from rest to rest: the slowest joint of the segment runs at
+    its velocity and acceleration limit, the others are synchronised to it. Repeated waypoints are skipped.
+
+    Args:
+        waypoints: Joint vectors ``(n, 6)`` (rad).
+        vmax: Joint velocity limits (rad/s); default ``VELOCITY_LIMITS``.
+        amax: Joint acceleration limits (rad/s²); default ``ACCEL_LIMITS``.
+        dt: Output sampling step (s).
+    """
+    wp = np.atleast_2d(np.asarray(waypoints, float))
+    vmax = rb.VELOCITY_LIMITS if vmax is None else np.asarray(vmax, float)
+    amax = rb.ACCEL_LIMITS if amax is None else np.asarray(amax, float)
+    keep = np.r_[True, np.abs(np.diff(wp, axis=0)).max(axis=1) > 1e-12]
+    wp = wp[keep]
+    if len(wp) < 2:
+        q = np.repeat(wp[:1], 2, axis=0)
+        z = np.zeros_like(q)
+        return Trajectory(np.array([0.0, dt]), q, z, z)
+    delta = np.diff(wp, axis=0)
+    span = np.abs(delta)
+    with np.errstate(divide="ignore"):
+        vs = np.min(np.where(span > 0, vmax / span, np.inf), axis=1)  # path-parameter velocity limit (1/s)
+        acc = np.min(np.where(span > 0, amax / span, np.inf), axis=1)  # and acceleration limit (1/s²)
+    tri = vs**2 / acc >= 1.0
+    t_acc = np.where(tri, np.sqrt(1.0 / acc), vs / acc)
+    v_peak = acc * t_acc
+    seg_t = np.where(tri, 2.0 * t_acc, t_acc + 1.0 / vs)
+    starts = np.r_[0.0, np.cumsum(seg_t)]
+    t = np.arange(0.0, starts[-1] + dt, dt)
+    t[-1] = min(t[-1], starts[-1])
+    i = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(seg_t) - 1)
+    tau = np.clip(t - starts[i], 0.0, seg_t[i])
+    ta, tt, a, vp = t_acc[i], seg_t[i], acc[i], v_peak[i]
+    rise, fall = tau < ta, tau > tt - ta
+    cruise = 0.5 * a * ta**2 + vp * (tau - ta)
+    s = np.where(rise, 0.5 * a * tau**2, np.where(fall, 1.0 - 0.5 * a * (tt - tau) ** 2, cruise))
+    sd = np.where(rise, a * tau, np.where(fall, a * (tt - tau), vp))
+    sdd = np.where(rise, a, np.where(fall, -a, 0.0))
+    d = delta[i]
+    return Trajectory(t, wp[i] + s[:, None] * d, sd[:, None] * d, sdd[:, None] * d)
+
+
+def interpolate_waypoints(waypoints: FloatArray, max_sweep: float = WAYPOINT_MAX_SWEEP) -> FloatArray:
+    """The joint-linear motion through ``waypoints``, subdivided so no arm point moves more than ``max_sweep``."""
+    from towerbench.robot.sweep import joint_sweep_radii
+
+    wp = np.atleast_2d(np.asarray(waypoints, float))
+    radii = joint_sweep_radii()
+    out = [wp[:1]]
+    for a, b in zip(wp[:-1], wp[1:], strict=True):
+        n = max(1, math.ceil(float(np.abs(b - a) @ radii) / max_sweep))
+        out.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
+    return np.concatenate(out)
 
 
 @dataclass(frozen=True)
@@ -301,3 +382,68 @@ def _run(
         res.reason, res.max_tracking_error, res.min_manipulability, res.duration,
     )
     return res
+
+
+def execute_waypoints(world: World, waypoints: FloatArray, params: ExecutionParams | None = None) -> ExecutionResult:
+    """Execute the joint-waypoint mode: :func:`waypoint_trajectory` through ``waypoints``, same monitors.
+
+    The result's ``path_s``/``path_manipulability`` are those of the joint-linear motion
+    (:func:`interpolate_waypoints`), the motion the controller actually commands.
+    """
+    wp = np.atleast_2d(np.asarray(waypoints, float))
+    return execute_path(world, interpolate_waypoints(wp), params, trajectory=waypoint_trajectory(wp))
+
+
+def execution_modes(
+    world: World, problem: Any, path: FloatArray, params: ExecutionParams | None = None
+) -> dict[str, Any]:
+    """Execute a planned path in both modes; the trial-record fields (``execute=true``).
+
+    Dense tracking gives ``executed``, ``execution_reason``, ``execution_min_manipulability``,
+    ``execution_duration_s`` and the TOPP-RA timing of the dense rows (``joint_trajectory_t``,
+    ``joint_trajectory_timing``); the joint-waypoint mode gives the same four with the suffix ``_waypoints``
+    (``execution_duration_waypoints_s``). The waypoints are the planner's waypoints as joint vectors
+    (``problem.to_joints_batch``: IK on the query's branch in task space). A mode whose trajectory cannot be
+    made (e.g. TOPP-RA finds no profile) is a failed execution with reason ``parameterisation: …``.
+
+    Args:
+        world: The problem's world.
+        problem: A :class:`~towerbench.problem.PlanningProblem` (``path_joints``, ``to_joints_batch``).
+        path: Planning-space waypoints of a successful plan.
+        params: Execution settings (both modes).
+    """
+    from towerbench.metrics import TIMING_TOPPRA, joint_trajectory
+
+    path = np.atleast_2d(np.asarray(path, float))
+    rec: dict[str, Any] = {}
+    try:
+        joints = joint_trajectory(problem, path)
+        traj = time_parameterize(joints)
+        ex = execute_path(world, joints, params, trajectory=traj)
+    except TowerbenchError as err:
+        rec.update(executed=False, execution_reason=f"parameterisation: {err}", execution_min_manipulability=None,
+                   execution_duration_s=None)
+    else:
+        # each row's time: when the TOPP-RA trajectory reaches the row's normalised joint arc length
+        times = np.interp(path_arclength(joints), path_arclength(traj.q), traj.t)
+        rec.update(
+            executed=bool(ex.success),
+            execution_reason=ex.reason,
+            execution_min_manipulability=float(ex.min_manipulability),
+            execution_duration_s=float(ex.duration),
+            joint_trajectory_t=np.maximum.accumulate(times).tolist(),
+            joint_trajectory_timing=TIMING_TOPPRA,
+        )
+    wp = np.asarray(problem.to_joints_batch(path), float)
+    if np.isnan(wp).any():
+        rec.update(executed_waypoints=False, execution_reason_waypoints="parameterisation: a waypoint has no IK",
+                   execution_min_manipulability_waypoints=None, execution_duration_waypoints_s=None)
+        return rec
+    exw = execute_waypoints(world, wp, params)
+    rec.update(
+        executed_waypoints=bool(exw.success),
+        execution_reason_waypoints=exw.reason,
+        execution_min_manipulability_waypoints=float(exw.min_manipulability),
+        execution_duration_waypoints_s=float(exw.duration),
+    )
+    return rec

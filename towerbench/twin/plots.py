@@ -1,8 +1,9 @@
-"""The manipulability-along-path plot (the paper's Fig. 8b) for several planners on one query."""
+"""The manipulability-along-path plot (the paper's Fig. 8b) and its minima table, for several planners on one query."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -11,11 +12,100 @@ from towerbench import robot as rb
 from towerbench.planner import Budget, make_planner
 from towerbench.problem import make_problem
 from towerbench.queries import Query
-from towerbench.twin.execution import SINGULAR_FRACTION, manipulability_profile
+from towerbench.twin.execution import SINGULAR_FRACTION, execution_modes, manipulability_profile
 from towerbench.types import FloatArray
 from towerbench.world import World
 
 DEFAULT_PLANNERS = ("bbirrt", "rrt_star_connect", "bas_rrt_star_connect", "ompl_rrt_connect")
+#: The planners of ``docs/twin_figures.py fig8b``: the paper's five methods (with stand-ins), OMPL RRTConnect, A*.
+FIG8B_PLANNERS = (
+    "bbirrt",
+    "bas_rrt_star_connect",
+    "rrt_star_connect",
+    "ompl_prm_star",
+    "ompl_bit_star",
+    "ompl_rrt_connect",
+    "a_star",
+)
+#: Seeds of the minima table (the plot shows the first).
+FIG8B_SEEDS = (0, 1, 2, 3, 4)
+
+
+@dataclass(frozen=True)
+class Fig8bRun:
+    """One planned path on the query: its dense manipulability profile and its simulated executions.
+
+    Attributes:
+        s: Normalised joint arc length of the dense path.
+        manipulability: ``C(q)`` along it (absolute).
+        executed: Dense-tracking execution succeeded (None: not executed).
+        reason: Its reason.
+        executed_waypoints: Joint-waypoint execution succeeded (None: not executed).
+        reason_waypoints: Its reason.
+    """
+
+    s: FloatArray
+    manipulability: FloatArray
+    executed: bool | None = None
+    reason: str | None = None
+    executed_waypoints: bool | None = None
+    reason_waypoints: str | None = None
+
+    @property
+    def min_fraction(self) -> float:
+        """Smallest ``C(q) / C_MAX`` along the dense path."""
+        return float(np.min(self.manipulability) / rb.C_MAX)
+
+
+def fig8b_runs(
+    query: Query,
+    planners: Sequence[str] = FIG8B_PLANNERS,
+    seeds: Sequence[int] = FIG8B_SEEDS,
+    region: int = 1,
+    time_limit: float = 2.0,
+    space: str = "task",
+    execute: bool = True,
+    world: World | None = None,
+) -> dict[str, list[Fig8bRun | None]]:
+    """Plan ``query`` with each planner and seed at its default stop rule within ``time_limit``.
+
+    Returns:
+        ``planner → [run per seed]``, None where planning failed geometrically. With ``execute`` every path is
+        executed in both modes (:func:`towerbench.twin.execution.execution_modes`).
+    """
+    own = world is None
+    world = world or World(region)
+    try:
+        out: dict[str, list[Fig8bRun | None]] = {}
+        for name in planners:
+            runs: list[Fig8bRun | None] = []
+            for seed in seeds:
+                problem = make_problem(world.region.id, query, space, world=world)
+                res = make_planner(name).solve(problem, Budget(time_limit=time_limit), seed)
+                if not res.success or res.path is None:
+                    runs.append(None)
+                    continue
+                path = np.asarray(res.path, float)
+                s, m = manipulability_profile(problem.path_joints(path))
+                if not execute:
+                    runs.append(Fig8bRun(s, m))
+                    continue
+                ex = execution_modes(world, problem, path)
+                runs.append(
+                    Fig8bRun(
+                        s,
+                        m,
+                        ex["executed"],
+                        ex["execution_reason"],
+                        ex["executed_waypoints"],
+                        ex["execution_reason_waypoints"],
+                    )
+                )
+            out[name] = runs
+        return out
+    finally:
+        if own:
+            world.close()
 
 
 def manipulability_curves(
@@ -26,25 +116,43 @@ def manipulability_curves(
     seed: int = 0,
     world: World | None = None,
 ) -> dict[str, tuple[FloatArray, FloatArray]]:
-    """Plan ``query`` with each planner at its default stop rule within ``time_limit``; ``name → (s, C(q))``
-    along the dense joint path (failures left out)."""
-    own = world is None
-    world = world or World(region)
-    try:
-        out = {}
-        for name in planners:
-            problem = make_problem(world.region.id, query, "task", world=world)
-            res = make_planner(name).solve(problem, Budget(time_limit=time_limit), seed)
-            if res.success:
-                out[name] = manipulability_profile(problem.path_joints(res.path))
-        return out
-    finally:
-        if own:
-            world.close()
+    """``name → (s, C(q))`` along the dense joint path of one seed (failures left out; no execution)."""
+    runs = fig8b_runs(query, planners, (seed,), region, time_limit, execute=False, world=world)
+    return {name: (r[0].s, r[0].manipulability) for name, r in runs.items() if r[0] is not None}
+
+
+def minima_table(runs: dict[str, list[Fig8bRun | None]]) -> str:
+    """Markdown: per planner the dense-path minimum of ``C/C_MAX`` per seed, how many dip below the threshold,
+    and how many executions succeeded in each mode."""
+    n = max(len(v) for v in runs.values())
+    head = [
+        "Planner",
+        *[f"seed {k}" for k in range(n)],
+        f"below {SINGULAR_FRACTION}",
+        "Executed (dense)",
+        "Executed (waypoints)",
+        "Outcomes (dense / waypoints)",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|---|" + "---:|" * (n + 3) + "---|"]
+    for name, rs in runs.items():
+        ok = [r for r in rs if r is not None]
+        mins = ["fail" if r is None else f"{r.min_fraction:.3f}" for r in rs]
+        below = sum(r.min_fraction < SINGULAR_FRACTION for r in ok)
+        dense = sum(bool(r.executed) for r in ok)
+        wp = sum(bool(r.executed_waypoints) for r in ok)
+        reasons = "; ".join(f"{r.reason} / {r.reason_waypoints}" for r in ok if r.executed is not None) or "—"
+        lines.append(
+            "| "
+            + " | ".join(
+                [f"`{name}`", *mins, f"{below} of {len(ok)}", f"{dense} of {len(rs)}", f"{wp} of {len(rs)}", reasons]
+            )
+            + " |"
+        )
+    return "\n".join(lines)
 
 
 def plot_manipulability(
-    curves: dict[str, tuple[FloatArray, FloatArray]],
+    curves: dict[str, tuple[FloatArray, FloatArray] | Fig8bRun],
     out: str | Path,
     title: str = "Test B: manipulability along the path",
 ) -> Path:
@@ -54,15 +162,18 @@ def plot_manipulability(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 3.6))
-    for name, (s, m) in curves.items():
-        ax.plot(s, np.asarray(m) / rb.C_MAX, label=name, lw=1.4)
+    fig, ax = plt.subplots(figsize=(8.0, 3.6))
+    for k, (name, c) in enumerate(curves.items()):
+        s, m = (c.s, c.manipulability) if isinstance(c, Fig8bRun) else c
+        # the first curve (the proposed method) wide and translucent underneath: a curve on top stays visible
+        style = {"lw": 3.2, "alpha": 0.45, "zorder": 1} if k == 0 else {"lw": 1.3, "zorder": 2}
+        ax.plot(s, np.asarray(m) / rb.C_MAX, label=name, **style)
     ax.axhline(SINGULAR_FRACTION, color="red", ls="--", lw=1, label="singularity threshold")
     ax.set_xlabel("normalised path length")
     ax.set_ylabel("manipulability C(q) / C_MAX")
     ax.set_ylim(bottom=0.0)
     ax.set_title(title)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.tight_layout()
     out = Path(out)
     fig.savefig(out, dpi=120)
