@@ -39,8 +39,8 @@ class AStarGrid(Planner):
     """Lazy A* over a 26-connected task-space grid."""
 
     name: ClassVar[str] = "a_star"
-    #: Task space only: the grid is 3-D. In ``task_free`` a 4-D grid would multiply the vertices by the ψ levels
-    #: and the neighbours from 26 to 80 for a coordinate that moves no collision geometry of this arm.
+    #: Task space only: the grid is 3-D. In ``task_free`` a 5-D grid (position and the two tilt coordinates)
+    #: would multiply the vertices by the tilt levels squared and the neighbours from 26 to 242.
     spaces: ClassVar[tuple[str, ...]] = ("task",)
     defaults: ClassVar[dict[str, Any]] = {
         "resolution": 0.02,

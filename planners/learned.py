@@ -74,7 +74,7 @@ class LearnedSamplerRRTConnect(RRTStarConnect):
     """RRT* Connect with λ·(learned waypoint density) + (1 − λ)·uniform sampling."""
 
     name: ClassVar[str] = "learned"
-    #: Task space only: the fitted density lives in a frame of tool-tip positions (not ``task_free``'s ψ).
+    #: Task space only: the fitted density lives in a frame of tool-tip positions (not ``task_free``'s tilt).
     spaces: ClassVar[tuple[str, ...]] = ("task",)
     defaults: ClassVar[dict[str, Any]] = {
         **RRTStarConnect.defaults,

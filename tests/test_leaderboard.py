@@ -461,16 +461,19 @@ def test_records_without_trial_id_get_their_identity_from_the_fields(tmp_path: P
     assert [(r["label"], r["trials"]) for r in rows] == [("bbirrt [time_limit=2.0]", 6), ("bbirrt [time_limit=5.0]", 6)]
 
 
-COMMITTED = ["index.md", "leaderboard.csv", *(f"region{r}.{ext}" for r in (1, 2, 3) for ext in ("md", "csv"))]
+#: The command in leaderboard/README.md (the committed results span the commits of the protocol's sweeps).
+COMMITTED_COMMAND = "towerbench leaderboard results=leaderboard/results out=leaderboard mixed_commits=true"
 
 
 @pytest.mark.skipif(not hasattr(store, "trial_identity"), reason="results.trial_identity does not exist yet")
 def test_the_committed_leaderboard_regenerates_byte_identically(tmp_path: Path) -> None:
     """The command in leaderboard/README.md, run on the committed results, reproduces the committed tables."""
+    assert COMMITTED_COMMAND in (REPO / "leaderboard" / "README.md").read_text()
     out = tmp_path / "leaderboard"
-    command = "towerbench leaderboard results=leaderboard/results out=leaderboard"
-    lb.write_leaderboard(REPO / "leaderboard" / "results", out, command=command)
-    for name in COMMITTED:
+    written = lb.write_leaderboard(REPO / "leaderboard" / "results", out, command=COMMITTED_COMMAND, mixed_commits=True)
+    names = [p.relative_to(out).as_posix() for p in written if p.suffix in (".md", ".csv")]
+    assert "index.md" in names and "region1.md" in names
+    for name in names:
         got, committed = (out / name).read_bytes(), (REPO / "leaderboard" / name).read_bytes()
         diff = difflib.unified_diff(committed.decode().splitlines(), got.decode().splitlines(), lineterm="", n=0)
         assert got == committed, f"{name} differs from the committed file:\n" + "\n".join(list(diff)[:20])

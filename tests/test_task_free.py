@@ -1,9 +1,10 @@
-"""The ``task_free`` tier: tool-tip position plus the tool's rotation ψ about its own axis (4-D).
+"""The ``task_free`` tier: tool-tip position plus a tilt of the tool axis within a cone (5-D).
 
-Agreement with ``task`` at ψ = 0, the kinematics of ψ (joint 6 alone, for this arm), conservative motion
-checks (the sweep rule with the rotation included; the exact dense recheck on a few hundred random valid
-motions), the compiled kernels against their numpy reference and warm-up, the config key, and every planner
-that declares the tier solving a query end to end through the trial runner.
+Agreement with ``task`` at tilt 0, the kinematics of the tilt (it moves the wrist centre and changes the
+manipulability: real freedom), the unwrapping of joints 4 and 6 along edges and paths, conservative motion
+checks (the sweep rule; the exact dense recheck on a few hundred random valid motions), the compiled kernels
+against their numpy reference and warm-up, the config key, and every planner that declares the tier solving a
+query end to end through the trial runner.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from towerbench.planner import available_planners, get_planner_class
 from towerbench.problem import SPACES, make_problem
 from towerbench.query_gen import GEN_SPACES
 from towerbench.robot.sweep import ARM_CAPSULES
-from towerbench.robot.task_free_compiled import PSI_BOUND, PSI_LENGTH
+from towerbench.robot.task_free_compiled import CONE_HALF_ANGLE, TILT_LENGTH, TaskFreeEdge, tilted_rotation
 from towerbench.world import World
 
 REGION = 2
@@ -56,9 +57,8 @@ def _valid_states(problem, rng: np.random.Generator, n: int) -> np.ndarray:
     return np.concatenate(out)[:n]
 
 
-def _rot_z(psi: float) -> np.ndarray:
-    c, s = np.cos(psi), np.sin(psi)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+def _tilt0(x: np.ndarray) -> np.ndarray:
+    return np.r_[x[:3], 0.0, 0.0]
 
 
 # --------------------------------------------------------------------------- the space
@@ -68,73 +68,129 @@ def test_spaces_are_registered_everywhere() -> None:
 
 def test_bounds_start_goal_and_metric(pair) -> None:
     task, free = pair
-    assert free.dim == 4 and free.space == "task_free"
+    assert free.dim == 5 and free.space == "task_free"
     np.testing.assert_array_equal(free.lower[:3], task.lower)
     np.testing.assert_array_equal(free.upper[:3], task.upper)
-    assert free.lower[3] == -PSI_BOUND * PSI_LENGTH and free.upper[3] == PSI_BOUND * PSI_LENGTH
-    np.testing.assert_array_equal(free.start, np.r_[task.start, 0.0])
-    np.testing.assert_array_equal(free.goal, np.r_[task.goal, 0.0])
+    w = CONE_HALF_ANGLE * TILT_LENGTH
+    np.testing.assert_array_equal(free.lower[3:], [-w, -w])
+    np.testing.assert_array_equal(free.upper[3:], [w, w])
+    np.testing.assert_array_equal(free.start, np.r_[task.start, 0.0, 0.0])
+    np.testing.assert_array_equal(free.goal, np.r_[task.goal, 0.0, 0.0])
     assert free.resolution == task.resolution == free.max_sweep
-    # the lever is the flange radius (link6's capsule), the largest radius joint 6 turns
-    assert PSI_LENGTH == pytest.approx(0.035)
-    a, b = free.start, free.start + np.array([0.0, 0.0, 0.0, 0.5 * PSI_LENGTH])  # ψ by 0.5 rad
-    assert free.distance(a, b) == pytest.approx(0.5 * PSI_LENGTH)
+    # the lever is the tool tip to wrist centre distance; the cone is 20 degrees
+    assert TILT_LENGTH == pytest.approx(rb.MDH_D[5] + rb.TOOL_LENGTH) and CONE_HALF_ANGLE == pytest.approx(np.pi / 9)
+    a, b = free.start, free.start + np.array([0.0, 0.0, 0.0, 0.1 * TILT_LENGTH, 0.0])  # a tilt by 0.1 rad
+    assert free.distance(a, b) == pytest.approx(0.1 * TILT_LENGTH)
     assert free.distance(free.start, free.goal) == pytest.approx(task.distance(task.start, task.goal))
+    # the box corners are outside the round cone: invalid, never sampled, no motion to them
+    corner = np.r_[free.start[:3], 0.9 * w, 0.9 * w]
+    assert not free.is_valid(corner) and not free.is_motion_valid(free.start, corner)
+    assert free.is_valid_batch(np.array([np.r_[free.start[:3], 0.99 * w, 0.0]]))[0]
+    rng = np.random.default_rng(0)
+    xs = np.array([free.sample(rng) for _ in range(2000)])
+    tilt = np.hypot(xs[:, 3], xs[:, 4]) / TILT_LENGTH
+    assert tilt.max() <= CONE_HALF_ANGLE and tilt.max() > 0.98 * CONE_HALF_ANGLE
 
 
-def test_agrees_with_task_at_psi_zero(pair) -> None:
+def test_agrees_with_task_at_tilt_zero(pair) -> None:
     task, free = pair
     rng = np.random.default_rng(1)
     ps = np.array([task.sample(rng) for _ in range(3000)])
-    xs = np.c_[ps, np.zeros(len(ps))]
+    xs = np.c_[ps, np.zeros((len(ps), 2))]
     np.testing.assert_array_equal(free.is_valid_batch(xs), task.is_valid_batch(ps))
     np.testing.assert_array_equal(free.to_joints_batch(xs), task.to_joints_batch(ps))
     np.testing.assert_array_equal(free.ee_position(xs), ps)
     valid = ps[task.is_valid_batch(ps)][:40]
     assert len(valid) >= 20
     for p in valid[:10]:
-        x = np.r_[p, 0.0]
+        x = np.r_[p, 0.0, 0.0]
         np.testing.assert_array_equal(free.to_joints(x), task.to_joints(p))
         assert free.is_valid(x) == task.is_valid(p)
         assert free.clearance(x) == task.clearance(p)
     for p, r in zip(valid[:-1], valid[1:], strict=True):
-        a, b = np.r_[p, 0.0], np.r_[r, 0.0]
+        a, b = np.r_[p, 0.0, 0.0], np.r_[r, 0.0, 0.0]
         assert free.is_motion_valid(a, b) == task.is_motion_valid(p, r)
         qa, qt = free.edge_joints(a, b), task.edge_joints(p, r)
         assert (qa is None) == (qt is None)
         if qa is not None:
             np.testing.assert_array_equal(qa, qt)
     path = np.array([task.start, 0.5 * (task.start + task.goal), task.goal])
-    path4 = np.c_[path, np.zeros(3)]
-    assert free.dense_check(path4) == task.dense_check(path)
-    ex_f, ex_t = free.executability(path4), task.executability(path)
+    path5 = np.c_[path, np.zeros((3, 2))]
+    assert free.dense_check(path5) == task.dense_check(path)
+    np.testing.assert_array_equal(free.path_joints(path5), task.path_joints(path))
+    ex_f, ex_t = free.executability(path5), task.executability(path)
     assert (ex_f.executable, ex_f.reason, ex_f.index) == (ex_t.executable, ex_t.reason, ex_t.index)
     assert ex_f.n_dense == ex_t.n_dense
 
 
-def test_psi_is_joint_six_alone(pair) -> None:
-    """For this arm ψ only turns joint 6 (the tool axis is axis 6): collisions, manipulability and the IK
-    branch do not depend on it, so a task_free query is feasible exactly when its task query is."""
+def test_the_tilt_is_real_freedom(pair) -> None:
+    """The tilt rotates the tool about its tip within the cone (rotation about the tool axis fixed), moves the
+    wrist centre by 2 L sin(θ/2) and changes joints 1-5 and the manipulability, unlike a rotation about the
+    tool axis (joint 6 alone for this arm); near θ5 = 0 a tilt takes the arm away from the wrist singularity."""
     _, free = pair
     rng = np.random.default_rng(2)
     xs = _valid_states(free, rng, 60)
     rot0 = free.world.base_pose[:3, :3].T @ free.query.tool_rotation
+    base = free.world.base_pose
+    ratios = []
     for x in xs:
-        q = free.to_joints(x)
-        q0 = free.to_joints(np.r_[x[:3], 0.0])
-        psi = x[3] / PSI_LENGTH
-        np.testing.assert_allclose(q[:5], q0[:5], atol=0)
-        assert q[5] == pytest.approx(q0[5] + psi, abs=1e-12)
+        q, q0 = free.to_joints(x), free.to_joints(_tilt0(x))
+        a, b = x[3:] / TILT_LENGTH
+        theta = np.hypot(a, b)
         tcp = rb.fk(q)
         # the stored query rotation is orthonormal to ~1e-7 (rounded in the file): compare at 1e-6
-        np.testing.assert_allclose(tcp[:3, :3], rot0 @ _rot_z(psi), atol=1e-6)
-        base = free.world.base_pose
+        np.testing.assert_allclose(tcp[:3, :3], tilted_rotation(rot0, a, b), atol=1e-6)
         np.testing.assert_allclose(base[:3, :3] @ tcp[:3, 3] + base[:3, 3], x[:3], atol=1e-9)
-        assert free.manipulability(q) == pytest.approx(free.manipulability(q0), rel=1e-9)
-        assert rb.branch_of(q) == rb.branch_of(q0)
-        assert free.clearance(x) == pytest.approx(free.clearance(np.r_[x[:3], 0.0]), abs=1e-6)
-    ys = np.c_[xs[:, :3], rng.uniform(free.lower[3], free.upper[3], len(xs))]
-    assert free.is_valid_batch(ys).all()  # a valid position is valid at every ψ
+        assert np.arccos(np.clip(tcp[:3, 2] @ rot0[:, 2], -1, 1)) == pytest.approx(theta, abs=1e-5)
+        if q0 is None:
+            continue
+        wrist, wrist0 = rb.fk_frames(q)[5][:3, 3], rb.fk_frames(q0)[5][:3, 3]  # the wrist centre (frame 5 origin)
+        assert np.linalg.norm(wrist - wrist0) == pytest.approx(2 * TILT_LENGTH * np.sin(theta / 2), abs=1e-5)
+        if theta > 0.05:
+            assert np.abs(q[:5] - q0[:5]).max() > 1e-3
+            ratios.append(free.manipulability(q) / free.manipulability(q0))
+    assert len(ratios) >= 30 and max(ratios) > 1.2 and min(ratios) < 1 / 1.2
+    # a configuration 2 degrees from the wrist singularity: tilting within the cone raises the manipulability
+    q_near = rb.HOME_Q.copy()
+    q_near[4] = np.radians(-2.0)
+    tcp = rb.fk(q_near)
+    edge = TaskFreeEdge(tcp[:3, :3], np.eye(4), int(rb.branch_of(q_near)), free._radii)
+    np.testing.assert_allclose(edge.ik(np.r_[tcp[:3, 3], 0.0, 0.0]), q_near, atol=1e-9)
+    ang = np.linspace(0.0, 2 * np.pi, 16, endpoint=False)
+    tilts = 0.9 * CONE_HALF_ANGLE * TILT_LENGTH * np.c_[np.cos(ang), np.sin(ang)]
+    qs = edge.ik_batch(np.c_[np.broadcast_to(tcp[:3, 3], (16, 3)), tilts])
+    gain = np.nanmax(free.manipulability_batch(qs)) / free.manipulability(q_near)
+    assert gain > 5.0, gain
+
+
+def test_edges_unwrap_joints_four_and_six_and_paths_stay_continuous(pair) -> None:
+    """Joint 6 passing ±π along an edge is continuous (unwrapped beyond π, inside its ±2π limits), although the
+    single-state IK wraps; a path through such an edge continues from the unwrapped configuration."""
+    _, free = pair
+    rng = np.random.default_rng(6)
+    xs = _valid_states(free, rng, 400)
+    qs = free.to_joints_batch(xs)
+    n_cross = 0
+    for x, q in zip(xs, qs, strict=True):
+        if abs(q[5]) < np.pi - 0.4 or n_cross >= 3:
+            continue
+        d = rng.normal(size=2)
+        b = x.copy()
+        b[3:] = 0.95 * CONE_HALF_ANGLE * TILT_LENGTH * d / np.linalg.norm(d)
+        e = free.edge_joints(x, b)
+        if e is None or not (np.abs(e[:, 5]) > np.pi).any():
+            continue
+        n_cross += 1
+        qb = free.to_joints(b)
+        assert abs(abs(e[-1, 5] - qb[5]) - 2 * np.pi) < 1e-9  # the wrapped IK of the end is 2π away
+        np.testing.assert_allclose(e[-1, :5], qb[:5], atol=1e-9)
+        assert np.abs(np.diff(e, axis=0)).max() < 0.1  # no jump
+        np.testing.assert_allclose(free.edge_joints_reference(x, b), e, atol=1e-12)
+        # a path x -> b -> x: the dense joints continue through b and come back to the start
+        dense = free.path_joints(np.array([x, b, x]))
+        assert np.abs(np.diff(dense, axis=0)).max() < 0.1
+        np.testing.assert_allclose(dense[-1], dense[0], atol=1e-9)
+    assert n_cross >= 1
 
 
 def test_compiled_edges_match_the_numpy_reference(pair) -> None:
@@ -167,8 +223,8 @@ def _capsule_points() -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_checked_steps_move_no_arm_point_more_than_max_sweep(pair) -> None:
-    """Linear joint interpolation between the rows of a task_free edge (rotation included) moves no capsule
-    point more than ``max_sweep`` from the row it left: the resolution rule with ψ in the bound."""
+    """Linear joint interpolation between the rows of a task_free edge (tilt included) moves no capsule
+    point more than ``max_sweep`` from the row it left: the resolution rule with the tilt in the bound."""
     _, free = pair
     pts, frames = _capsule_points()
     rng = np.random.default_rng(4)
@@ -176,9 +232,9 @@ def test_checked_steps_move_no_arm_point_more_than_max_sweep(pair) -> None:
     s = np.linspace(0.0, 1.0, 9)
     worst = 0.0
     for k, a in enumerate(xs):
-        d = rng.normal(size=4)
+        d = rng.normal(size=5)
         if k % 3 == 0:
-            d[:3] = 0.0  # pure rotation about the tool axis
+            d[:3] = 0.0  # a pure tilt of the tool axis
         b = np.clip(a + 0.08 * d / np.linalg.norm(d), free.lower, free.upper)
         qs = free.edge_joints(a, b)
         if qs is None:
@@ -196,14 +252,14 @@ def test_fast_motion_checks_are_conservative_under_the_exact_dense_recheck(pair,
     xs = _valid_states(free, rng, 450)
     n_valid = 0
     for a in xs:
-        d = rng.normal(size=4)
+        d = rng.normal(size=5)
         b = np.clip(a + rng.uniform(0.01, 0.12) * d / np.linalg.norm(d), free.lower, free.upper)
         if not free.is_motion_valid(a, b):
             continue
         n_valid += 1
         dense = free.edge_joints(a, b, free.max_sweep / 2)
         assert dense is not None and not world.in_collision_batch(dense).any()  # the exact (PyBullet) checker
-    assert n_valid >= 300
+    assert n_valid >= 200
 
 
 def test_no_kernel_compiles_after_warm_up_in_a_fresh_process() -> None:

@@ -31,7 +31,7 @@ from towerbench.robot.ik_compiled import TaskEdge, ik_branch_compiled
 from towerbench.robot.kinematics import branch_of, fk
 from towerbench.robot.mdh import HOME_Q
 from towerbench.robot.sweep import joint_sweep_radii
-from towerbench.robot.task_free_compiled import TaskFreeEdge
+from towerbench.robot.task_free_compiled import TaskFreeEdge, tilted_rotation
 from towerbench.tower.primitives import Box, Cylinder
 
 log = logging.getLogger(__name__)
@@ -91,14 +91,16 @@ def warm_up() -> float:
     t, coarse, _ = edge.coarse(a, b, 0.0025)
     edge.refine(a, b, t, coarse, 0.0025)
     edge.joints(a, b, 0.0025)
-    # the task_free tier's edges (4-D states: position and ψ · L)
+    # the task_free tier's edges (5-D states: position and the tilt of the tool axis times its lever)
     free = TaskFreeEdge(tcp[:3, :3], np.eye(4), branch, joint_sweep_radii())
-    a4, b4 = np.r_[a, 0.0], np.r_[b, 0.01]
-    free.ik(a4)
-    free.ik_batch(np.stack([a4, b4]))
-    t, coarse, _ = free.coarse(a4, b4, 0.0025)
-    free.refine(a4, b4, t, coarse, 0.0025)
-    free.joints(a4, b4, 0.0025)
+    a5, b5 = np.r_[a, 0.0, 0.0], np.r_[b, 0.01, -0.01]
+    free.ik(a5)
+    free.ik_batch(np.stack([a5, b5]))
+    t, coarse, _ = free.coarse(a5, b5, 0.0025)
+    free.refine(a5, b5, t, coarse, 0.0025)
+    free.joints(a5, b5, 0.0025)
+    free.joints(a5, b5, 0.0025, coarse[0])
+    tilted_rotation(tcp[:3, :3], 0.01, 0.0)
     ik_branch_compiled(tcp[None], branch)
     manipulability_compiled(HOME_Q)
     elapsed = time.perf_counter() - t0

@@ -7,9 +7,9 @@ Three spaces:
   every planner sees the same problem. A state is valid when IK succeeds inside the joint limits and
   the configuration is collision-free.
 * ``joint`` — the 6-D configuration space inside the joint limits (the OMPL standard).
-* ``task_free`` — ``task`` plus a rotation ψ of the tool about its own axis: a state is
-  ``(x, y, z, ψ · L)`` (:mod:`towerbench.robot.task_free_compiled`: the lever ``L``, why IK stays on the
-  query's branch, and why for this arm ψ is joint 6 alone); start and goal have ψ = 0.
+* ``task_free`` — ``task`` plus a tilt ``ω = (a, b)`` of the tool axis about the tool tip within a 20° cone:
+  a state is ``(x, y, z, L a, L b)`` (:mod:`towerbench.robot.task_free_compiled`: the lever ``L``, the cone,
+  the unwrapping of joints 4 and 6 along edges); start and goal have tilt 0.
 
 Motion validity never steps over a thin member: consecutive checked configurations are chosen so that
 no point of the arm moves more than ``max_sweep`` (default 2.5 mm, half the thinnest 5 mm flange).
@@ -17,7 +17,7 @@ In joint space the bound is the global ``Σ_i r_i |Δq_i|`` (``r_i`` bounds the 
 from joint axis ``i``); in task space the straight end-effector segment is sampled and refined until the
 tighter configuration-dependent bound of :mod:`towerbench.robot.sweep` holds for every step; if IK jumps
 (a branch discontinuity near a singularity) the motion is invalid. ``task_free`` edges move the tool tip on
-the straight segment and ψ linearly, refined by the same bound with ψ included in joint 6.
+the straight segment and the tilt linearly, refined by the same bound.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from towerbench.robot.ik_compiled import (
     ik_branch_compiled,
 )
 from towerbench.robot.sweep import MAX_LINK_RADIUS, edge_sweeps, joint_sweep_radii
-from towerbench.robot.task_free_compiled import PSI_BOUND, PSI_LENGTH, TaskFreeEdge
+from towerbench.robot.task_free_compiled import CONE_HALF_ANGLE, TILT_LENGTH, TaskFreeEdge, in_cone
 from towerbench.types import BoolArray, FloatArray, State
 from towerbench.world import World
 
@@ -153,10 +153,10 @@ class PlanningProblem:
             self.upper = shoulder + reach
             self.start = np.asarray(query.start_position, float).copy()
             self.goal = np.asarray(query.goal_position, float).copy()
-            if space == "task_free":  # ψ · L in [-π L, π L]; start and goal at the query's rotation (ψ = 0)
-                w = PSI_BOUND * PSI_LENGTH
-                self.lower, self.upper = np.r_[self.lower, -w], np.r_[self.upper, w]
-                self.start, self.goal = np.r_[self.start, 0.0], np.r_[self.goal, 0.0]
+            if space == "task_free":  # the box |L a|, |L b| <= L cone (round cone: _in_bounds); tilt 0 at the ends
+                w = CONE_HALF_ANGLE * TILT_LENGTH
+                self.lower, self.upper = np.r_[self.lower, -w, -w], np.r_[self.upper, w, w]
+                self.start, self.goal = np.r_[self.start, 0.0, 0.0], np.r_[self.goal, 0.0, 0.0]
             self.dim = len(self.lower)
             self.resolution = self.max_sweep
         else:
@@ -233,7 +233,8 @@ class PlanningProblem:
         return np.asarray(x, float)[..., :3].copy()
 
     def _in_bounds(self, xs: FloatArray) -> BoolArray:
-        return np.all((xs >= self.lower) & (xs <= self.upper), axis=1)
+        ok = np.all((xs >= self.lower) & (xs <= self.upper), axis=1)
+        return ok & in_cone(xs) if self.space == "task_free" else ok
 
     def is_valid(self, x: State) -> bool:
         return bool(self.is_valid_batch(np.asarray(x, float)[None])[0])
@@ -354,7 +355,10 @@ class PlanningProblem:
         return float(np.linalg.norm(np.asarray(a, float) - np.asarray(b, float)))
 
     def sample(self, rng: np.random.Generator) -> State:
-        return rng.uniform(self.lower, self.upper)
+        x = rng.uniform(self.lower, self.upper)
+        while self.space == "task_free" and not in_cone(x)[0]:  # uniform in the round cone (π/4 accepted)
+            x[3:] = rng.uniform(self.lower[3:], self.upper[3:])
+        return x
 
     def jacobian(self, q: FloatArray) -> FloatArray:
         """Geometric Jacobian (base frame, rows linear; angular) at the tool tip."""
@@ -404,7 +408,12 @@ class PlanningProblem:
         path = np.atleast_2d(np.asarray(path, float))
         out = [self.to_joints(path[0])[None]]
         for i in range(len(path) - 1):
-            qs = self.edge_joints(path[i], path[i + 1], max_sweep)
+            if self.space == "task_free":  # continue from the previous configuration (joints 4, 6 unwrapped)
+                ms = self.max_sweep if max_sweep is None else max_sweep
+                qs, status = self._task_edge.joints(path[i], path[i + 1], ms, out[-1][-1])  # type: ignore[call-arg]
+                qs = qs if status == 0 else None
+            else:
+                qs = self.edge_joints(path[i], path[i + 1], max_sweep)
             if qs is None:
                 raise InvalidStateError("path", "unreachable", f"segment {i} has no continuous IK")
             out.append(qs[1:])

@@ -105,7 +105,7 @@ def generate_query_sets(
         n: Queries per split.
         seed: Candidate seed (deterministic; the oracles' seed too).
         space: The tier's space (``task``, ``joint`` or ``task_free``): endpoints, straight line and oracle are
-            checked there (``task_free`` endpoints are at the query's tool rotation, ψ = 0).
+            checked there (``task_free`` endpoints are at the query's tool rotation, tilt 0).
         variant: A held-out tower variant (:mod:`towerbench.tower.variants`): only a ``test`` split.
         oracles: Oracles (default: :data:`~towerbench.bench.screening.DEFAULT_ORACLES` of ``space``).
         blocked_fraction: Share of queries whose straight line is blocked.

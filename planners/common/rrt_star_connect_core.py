@@ -330,7 +330,7 @@ class RRTStarConnectCore(Planner):
         "informed": True,
         "objective_cost": False,
     }
-    #: Generic in the dimension: the 4-D ``task_free`` tier is Euclidean in metres like ``task``.
+    #: Generic in the dimension: the 5-D ``task_free`` tier is Euclidean in metres like ``task``.
     spaces: ClassVar[tuple[str, ...]] = ("task", "joint", "task_free")
     name: ClassVar[str] = "rrt_star_connect_core"
 

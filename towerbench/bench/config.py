@@ -61,7 +61,7 @@ class RunConfig:
         planner: Planner group (``planner=<name>``).
         region: Tower region id (``region=<1|2|3>``; a plain key, so ``-m region=1,2,3`` sweeps it).
         space: ``task`` (3-D tool-tip position), ``joint`` (6-D) or ``task_free`` (tool-tip position and the
-            tool's rotation about its own axis, 4-D; :mod:`towerbench.robot.task_free_compiled`).
+            tool axis tilted within a 20° cone, 5-D; :mod:`towerbench.robot.task_free_compiled`).
         time_limit: Seconds per trial.
         stop_at_first: Stop at the first exact solution.
         max_iterations: Iteration cap per trial (``null``: none).

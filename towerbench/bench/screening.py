@@ -83,7 +83,7 @@ DEFAULT_ORACLES: dict[str, tuple[OracleSpec, ...]] = {
         OracleSpec("ompl_prm_star", {}, time_limit=30.0),
         OracleSpec("ompl_bit_star", {}, time_limit=30.0),
     ),
-    # 4-D (A* is task-only): the joint tier's sampling-based oracles and budgets
+    # 5-D (A* is task-only): the joint tier's sampling-based oracles and budgets
     "task_free": (
         OracleSpec("ompl_prm_star", {}, time_limit=30.0),
         OracleSpec("ompl_bit_star", {}, time_limit=30.0),
