@@ -55,7 +55,52 @@ SETTING_FIELDS = (
 CODE_FIELDS = ("code_commit", "code_dirty")
 IDENTITY_FIELDS = (*TRIAL_FIELDS, *SETTING_FIELDS, *CODE_FIELDS)
 
-_VALIDATOR = jsonschema.Draft202012Validator(TRIAL_SCHEMA)
+
+def _numeric_fields(schema: dict[str, Any]) -> dict[str, tuple[int, bool, float | None]]:
+    """The schema's numeric vector/matrix properties: ``{name: (rank, nullable, minimum)}``.
+
+    jsonschema walks every number of a dense path one by one (a record's ``joint_trajectory`` has thousands),
+    which made reading a sweep's results take minutes; :func:`_check_numeric` checks these fields with the
+    same rules in one pass instead.
+    """
+    out = {}
+    for name, spec in schema["properties"].items():
+        items = spec.get("items") or {}
+        types = spec.get("type")
+        nullable = isinstance(types, list) and "null" in types
+        if items.get("type") == "number":
+            out[name] = (1, nullable, items.get("minimum"))
+        elif items.get("type") == "array" and (items.get("items") or {}).get("type") == "number":
+            out[name] = (2, nullable, (items.get("items") or {}).get("minimum"))
+    return out
+
+
+_NUMERIC = _numeric_fields(TRIAL_SCHEMA)
+_VALIDATOR = jsonschema.Draft202012Validator(
+    {**TRIAL_SCHEMA, "properties": {k: v for k, v in TRIAL_SCHEMA["properties"].items() if k not in _NUMERIC}}
+)
+
+
+def _is_number(x: Any) -> bool:
+    return type(x) in (int, float)  # JSON numbers; bool is not one (as in jsonschema)
+
+
+def _check_numeric(name: str, value: Any) -> str | None:
+    """Why ``value`` breaks the schema of numeric field ``name`` (None if it does not)."""
+    rank, nullable, minimum = _NUMERIC[name]
+    if value is None:
+        return None if nullable else "None is not of type 'array'"
+    if not isinstance(value, list):
+        return f"{value!r:.40} is not of type 'array'"
+    rows = value if rank == 2 else [value]
+    for row in rows:
+        if not isinstance(row, list):
+            return f"{row!r:.40} is not of type 'array'"
+        if not all(_is_number(x) for x in row):
+            return "an item is not of type 'number'"
+        if minimum is not None and row and min(row) < minimum:
+            return f"an item is less than the minimum of {minimum}"
+    return None
 
 
 class ResultsError(TowerbenchError):
@@ -101,6 +146,10 @@ def validate_record(record: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(record, dict):
         raise ResultsError(f"trial record must be a JSON object, got {type(record).__name__}")
     clean = _jsonable(record)
+    for name in _NUMERIC.keys() & clean.keys():
+        why = _check_numeric(name, clean[name])
+        if why is not None:
+            raise ResultsError(f"trial record invalid at {name}: {why}")
     errors = sorted(_VALIDATOR.iter_errors(clean), key=lambda e: list(e.path))
     if errors:
         e = errors[0]
