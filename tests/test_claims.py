@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -80,3 +81,32 @@ def test_objective_cost_switch_changes_what_the_tree_minimises() -> None:
     assert plain.path is not None and obj.path is not None
     assert not np.array_equal(np.asarray(plain.path), np.asarray(obj.path))
     assert obj.progress[-1][1] == pytest.approx(obj.cost)  # the curve reports the returned path's length
+
+
+def _named_row(query: str, planner: str, pct: float, reasons: dict[str, int], wp: float = math.nan) -> dict:
+    return {
+        "query_name": query,
+        "planner": planner,
+        "label": planner,
+        "execution_pct": pct,
+        "execution_trials": 5,
+        "execution_reasons": reasons,
+        "execution_waypoints_pct": wp,
+        "min_manipulability_mean": 0.01,
+    }
+
+
+def test_named_claims_a_tie_is_no_advantage_and_test_b_execution_is_judged() -> None:
+    named = [
+        _named_row("test_a", "bbirrt", 100.0, {"ok": 5}),
+        _named_row("test_a", "rrt_star_connect", 100.0, {"ok": 5}),
+        _named_row("test_b", "bbirrt", 0.0, {"singular": 5}, wp=60.0),
+        _named_row("test_b", "rrt_star_connect", 60.0, {"ok": 3, "singular": 2}),
+    ]
+    by = {c.claim: c for c in claims.claims({}, named)}
+    a = by["highest execution success (Table 6)"]
+    assert a.verdict == claims.FAILS and "no advantage" in a.reason
+    b = by["executes where baselines fall into singularities"]
+    assert b.verdict == claims.FAILS and "singular 5" in b.reason and "waypoints 60 %" in b.ours
+    named[2] = _named_row("test_b", "bbirrt", 80.0, {"ok": 4, "singular": 1})
+    assert {c.claim: c for c in claims.claims({}, named)}[b.claim].verdict == claims.HOLDS

@@ -163,7 +163,20 @@ def _named_claims(named: Sequence[Record]) -> list[Claim]:
         )
     else:
         top = max(executed, key=lambda r: r["execution_pct"])
+        low = min(executed, key=lambda r: r["execution_pct"])
         ok = bbi["execution_pct"] >= top["execution_pct"]
+        tied = ok and low["execution_pct"] >= bbi["execution_pct"]
+        if tied:  # the paper's claim is an advantage over the baselines; a tie shows none
+            verdict, why = (
+                FAILS,
+                (
+                    f"every planner executes {bbi['execution_pct']:.0f} % here: no advantage (the baselines' 40–64 % "
+                    "on the physical robot is not reproduced in simulation)"
+                ),
+            )
+        else:
+            verdict = HOLDS if ok else FAILS
+            why = ("highest" if ok else "lower than another planner") + " in simulation (PyBullet + TOPP-RA)"
         out.append(
             Claim(
                 "highest execution success (Table 6)",
@@ -171,12 +184,40 @@ def _named_claims(named: Sequence[Record]) -> list[Claim]:
                 f"BBI not given as a number; {others}",
                 f"bbirrt {bbi['execution_pct']:.0f} % of {bbi['execution_trials']}"
                 + ("" if ok else f"; {top['label']} {top['execution_pct']:.0f} %"),
-                HOLDS if ok else FAILS,
-                ("highest" if ok else "lower than another planner")
-                + " in simulation (PyBullet + TOPP-RA); the paper's figures are on the physical robot",
+                verdict,
+                why,
             )
         )
+    out += _test_b_execution(named)
     return out
+
+
+def _test_b_execution(named: Sequence[Record]) -> list[Claim]:
+    """The central claim: bbirrt's paths execute where the baselines fall into singular configurations."""
+    claim, where, paper_fig = "executes where baselines fall into singularities", "Test B (simulated)", "§4.2, Fig. 8"
+    rows = [r for r in named if r.get("query_name") == "test_b" and r["label"] == r["planner"]]
+    rows = [r for r in rows if math.isfinite(r["execution_pct"])]
+    bbi = next((r for r in rows if r["planner"] == paper.REFERENCE_PLANNER), None)
+    if bbi is None:
+        return [Claim(claim, where, paper_fig, "n/a", UNTESTABLE, "no executed bbirrt Test B runs")]
+    others = [r for r in rows if r is not bbi]
+    if not others:
+        return [Claim(claim, where, paper_fig, "n/a", UNTESTABLE, "no executed baseline Test B runs")]
+    best = max(others, key=lambda r: r["execution_pct"])
+    singular = sum(r["execution_reasons"].get("singular", 0) for r in others)
+    wp = bbi.get("execution_waypoints_pct", math.nan)
+    ours = (
+        f"bbirrt {bbi['execution_pct']:.0f} % of {bbi['execution_trials']} (dense; waypoints {_f(wp, '.0f')} %); "
+        f"best baseline {best['label']} {best['execution_pct']:.0f} %; baselines' singular stops: {singular}"
+    )
+    ok = bbi["execution_pct"] > best["execution_pct"]
+    why = (
+        "bbirrt executes more often than every baseline"
+        if ok
+        else f"{best['label']} executes at least as often; bbirrt's own paths stop as "
+        + (", ".join(f"{k} {v}" for k, v in bbi["execution_reasons"].items()) or "planning failures")
+    )
+    return [Claim(claim, where, paper_fig, ours, HOLDS if ok else FAILS, why)]
 
 
 def claims(region_tables: dict[int, Sequence[Record]], named: Sequence[Record]) -> list[Claim]:
