@@ -110,3 +110,11 @@ def test_named_claims_a_tie_is_no_advantage_and_test_b_execution_is_judged() -> 
     assert b.verdict == claims.FAILS and "singular 5" in b.reason and "waypoints 60 %" in b.ours
     named[2] = _named_row("test_b", "bbirrt", 80.0, {"ok": 4, "singular": 1})
     assert {c.claim: c for c in claims.claims({}, named)}[b.claim].verdict == claims.HOLDS
+
+
+def test_the_readme_quotes_the_committed_claims_table_word_for_word() -> None:
+    repo = Path(__file__).resolve().parents[1]
+    readme = (repo / "README.md").read_text(encoding="utf-8")
+    block = readme.split(claims.BEGIN, 1)[1].split(claims.END, 1)[0].strip("\n")
+    assert "| Claim | Where |" in block
+    assert block in (repo / "leaderboard" / "index.md").read_text(encoding="utf-8")
