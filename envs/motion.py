@@ -6,11 +6,15 @@ consecutive configurations). :class:`MotionChecker` finds the first configuratio
 collision under the world's exact checker (:meth:`towerbench.world.World.in_collision`, PyBullet) without
 asking PyBullet about most of them:
 
-* every configuration goes through the conservative numba checker
-  (:meth:`towerbench.collision.FastChecker.in_collision_batch`, ~1.5 µs each), whose sphere cover contains
-  the arm, so a configuration it calls free is free for the exact checker too;
-* only the configurations it flags are asked of the exact checker, in order along the motion, until one is
-  confirmed; flags the exact checker rejects (the cover's ≤ 2 mm inflation) are passed over.
+* every configuration, in order along the motion, goes through the conservative numba checker
+  (:class:`towerbench.collision.FastChecker`, ~1.5 µs each), whose sphere cover contains the arm, so a
+  configuration it calls free is free for the exact checker too;
+* a configuration it flags is re-screened by :class:`towerbench.collision.screen.MotionScreen` with the
+  arm's exact capsules instead of the spheres: arm–arm pairs by the fast checker's own capsule test,
+  arm–tower and arm–platform pairs by the capsule–primitive distance (a lower bound of PyBullet's), which
+  removes most flags due to the cover's ≤ 2 mm inflation;
+* only the configurations still flagged are asked of the exact checker, in order, until one is confirmed;
+  flags the exact checker rejects are passed over, and the screen resumes after them.
 
 The verdict is therefore the exact checker's — a reported collision is a real one and no real collision is
 missed — at the fast checker's cost on the free stretches (``tests/test_env_checker.py`` compares both on
@@ -24,6 +28,8 @@ import dataclasses
 import numpy as np
 
 from towerbench import robot as rb
+from towerbench.collision.distance import LinkClearances
+from towerbench.collision.screen import MotionScreen
 from towerbench.errors import ConfigError
 from towerbench.types import FloatArray
 from towerbench.world import World
@@ -43,7 +49,8 @@ class MotionVerdict:
         stop: Index of the configuration the arm ends at: the last one when the motion is free, else the
             one before the first configuration in collision (the arm's protective stop).
         collision: Whether a configuration of the motion is in collision (exact checker).
-        n_checks: Configurations checked (by the fast checker in ``"fast"`` mode, by PyBullet in ``"exact"``).
+        n_checks: Configurations checked (screened in ``"fast"`` mode, up to the first collision; asked of
+            PyBullet in ``"exact"`` mode, all of them).
         n_exact: Configurations asked of the exact (PyBullet) checker.
     """
 
@@ -59,22 +66,35 @@ class MotionChecker:
     Args:
         world: The environment's world (its margins and geometry define what a collision is).
         mode: One of :data:`COLLISION_MODES`.
+        clearances: The world's :class:`LinkClearances` to share (built here when ``None``).
 
     Raises:
         ConfigError: An unknown ``mode``.
     """
 
-    def __init__(self, world: World, mode: str = "fast") -> None:
+    def __init__(self, world: World, mode: str = "fast", clearances: LinkClearances | None = None) -> None:
         if mode not in COLLISION_MODES:
             raise ConfigError(f"unknown collision mode {mode!r}; choose one of {', '.join(COLLISION_MODES)}")
         self.world = world
         self.mode = mode
         # built once per world (a ~0.2 s broadphase grid); the numba kernels come from the on-disk cache
         self.fast = world.fast_checker() if mode == "fast" else None
+        self.screen = (
+            MotionScreen(self.fast, clearances if clearances is not None else LinkClearances(world))
+            if self.fast is not None
+            else None
+        )
+
+    def warm(self) -> None:
+        """Compile (or load from numba's cache) the screen's kernel on a two-row motion (no PyBullet call)."""
+        if self.screen is not None:
+            qs = np.stack([rb.HOME_Q, rb.HOME_Q]).astype(np.float64)
+            self.screen.first_flag(qs, 1)
+            self.screen.n_checks = 0
 
     def in_collision(self, q: FloatArray) -> bool:
-        """Whether ``q`` is in collision for the exact checker (asked only when the fast one flags it)."""
-        if self.fast is not None and not self.fast.in_collision(q):
+        """Whether ``q`` is in collision for the exact checker (asked only when the screen flags it)."""
+        if self.screen is not None and self.screen.first_flag(np.asarray(q, float).reshape(1, 6)) < 0:
             return False
         return self.world.in_collision(q)
 
@@ -91,15 +111,18 @@ class MotionChecker:
         last = len(qs) - 1
         if last < 1:
             return MotionVerdict(last, False, 0, 0)
-        if self.fast is None:
+        if self.screen is None:
             hits = np.flatnonzero(self.world.in_collision_batch(qs[1:]))
             if len(hits):
                 return MotionVerdict(int(hits[0]), True, last, last)
             return MotionVerdict(last, False, last, last)
-        flagged = np.flatnonzero(self.fast.in_collision_batch(qs[1:]))
         n_exact = 0
-        for i in flagged:  # in order along the motion: the first confirmed flag is the first collision
+        start = 1
+        while True:  # in order along the motion: the first confirmed flag is the first collision
+            i = self.screen.first_flag(qs, start)
+            if i < 0:
+                return MotionVerdict(last, False, last, n_exact)
             n_exact += 1
-            if self.world.in_collision(qs[i + 1]):
-                return MotionVerdict(int(i), True, last, n_exact)
-        return MotionVerdict(last, False, last, n_exact)
+            if self.world.in_collision(qs[i]):
+                return MotionVerdict(i - 1, True, i, n_exact)
+            start = i + 1

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
+import math
 from typing import Any
 
 import numpy as np
@@ -10,29 +12,70 @@ from gymnasium import spaces
 from towerbench.envs.motion import N_LINKS
 
 from towerbench import robot as rb
+from towerbench.collision.distance import LinkClearances
+from towerbench.errors import ConfigError
 from towerbench.problem import arm_reach
-from towerbench.robot.fk_compiled import manipulability_compiled
 from towerbench.types import FloatArray
 from towerbench.world import World
 
+#: How the observation's link clearances are computed: ``"fast"`` (the compiled capsule distance of
+#: :class:`towerbench.collision.distance.LinkClearances`, a lower bound of PyBullet's within ~1 mm) or
+#: ``"exact"`` (PyBullet's closest points, :meth:`towerbench.world.World.link_clearances`; ~10x slower).
+CLEARANCE_MODES = ("fast", "exact")
 
-def measure(world: World, q: FloatArray, goal: FloatArray, clearance_cap: float) -> dict[str, Any]:
-    """Everything observed at joints ``q`` (fresh arrays).
 
-    Returns:
-        ``q``, ``tip`` (tool-tip position, m), ``clearances`` (per arm link to the tower, m, within
-        ``± clearance_cap``, exact: PyBullet's closest points), ``manipulability`` (normalized to [0, 1]) and
-        ``distance`` (tool tip to ``goal``, m).
+class Measurer:
+    """Everything the environments observe at a configuration, for one world.
+
+    Args:
+        world: The environment's world.
+        clearance_cap: Cap of the link clearances (m).
+        mode: One of :data:`CLEARANCE_MODES`.
+
+    Raises:
+        ConfigError: An unknown ``mode``.
     """
-    tip = np.asarray(world.ee_position(q), float).copy()
-    clear = world.link_clearances(q, max_distance=clearance_cap)
-    return {
-        "q": np.array(q, float),
-        "tip": tip,
-        "clearances": np.clip(clear, -clearance_cap, clearance_cap),
-        "manipulability": float(np.clip(manipulability_compiled(q) / rb.C_MAX, 0.0, 1.0)),
-        "distance": float(np.linalg.norm(tip - goal)),
-    }
+
+    def __init__(self, world: World, clearance_cap: float, mode: str = "fast") -> None:
+        if mode not in CLEARANCE_MODES:
+            raise ConfigError(f"unknown clearance mode {mode!r}; choose one of {', '.join(CLEARANCE_MODES)}")
+        self.world = world
+        self.clearance_cap = float(clearance_cap)
+        self.mode = mode
+        #: The compiled distances (also the motion screen's tower data, whatever ``mode``).
+        self.fast = LinkClearances(world)
+
+    def warm(self) -> None:
+        """Compile (or load from numba's cache) the measuring kernels, at the home configuration."""
+        self.fast.observe(rb.HOME_Q, self.clearance_cap)
+
+    def clearances(self, q: FloatArray) -> FloatArray:
+        """Per-link signed clearances (m) to the tower at ``q``, within ``± clearance_cap``."""
+        cap = self.clearance_cap
+        clear = self.fast(q, cap) if self.mode == "fast" else self.world.link_clearances(q, max_distance=cap)
+        return np.clip(clear, -cap, cap)
+
+    def __call__(self, q: FloatArray, goal: FloatArray) -> dict[str, Any]:
+        """Everything observed at joints ``q`` (fresh arrays).
+
+        Returns:
+            ``q``, ``tip`` (tool-tip position, m, compiled FK), ``clearances`` (per arm link to the tower,
+            m, within ``± clearance_cap``: see :data:`CLEARANCE_MODES`), ``manipulability`` (normalized to
+            [0, 1]) and ``distance`` (tool tip to ``goal``, m).
+        """
+        q = np.array(q, float)
+        cap = self.clearance_cap
+        tip, clear, manip = self.fast.observe(q, cap)
+        if self.mode == "exact":
+            clear = self.world.link_clearances(q, max_distance=cap)
+        d = tip - goal
+        return {
+            "q": q,
+            "tip": tip,
+            "clearances": np.clip(clear, -cap, cap),
+            "manipulability": min(max(manip / rb.C_MAX, 0.0), 1.0),
+            "distance": math.sqrt(float(d @ d)),
+        }
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,13 +126,19 @@ class ObservationBounds:
         high = np.concatenate([self.upper, self.pos_high, self.pos_high, self.rel_high, np.full(N_LINKS, cap), [1.0]])
         return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
+    @functools.cached_property
+    def _box_bounds(self) -> tuple[FloatArray, FloatArray]:
+        cap = self.clearance_cap
+        low = np.concatenate([self.lower, self.pos_low, self.pos_low, -self.rel_high, np.full(N_LINKS, -cap), [0.0]])
+        high = np.concatenate([self.upper, self.pos_high, self.pos_high, self.rel_high, np.full(N_LINKS, cap), [1.0]])
+        return low, high
+
     def box_observation(self, state: dict[str, Any], goal: FloatArray) -> np.ndarray:
-        """The ``Box`` observation of a measured state, clipped into :meth:`box_space`."""
-        tip = np.clip(state["tip"], self.pos_low, self.pos_high)
-        clipped_goal = np.clip(goal, self.pos_low, self.pos_high)
-        rel = np.clip(goal - state["tip"], -self.rel_high, self.rel_high)
-        obs = np.concatenate([state["q"], tip, clipped_goal, rel, state["clearances"], [state["manipulability"]]])
-        return obs.astype(np.float32)
+        """The ``Box`` observation of a measured state, clipped into :meth:`box_space` (in float64, then cast)."""
+        tip = state["tip"]
+        obs = np.concatenate([state["q"], tip, goal, goal - tip, state["clearances"], [state["manipulability"]]])
+        low, high = self._box_bounds
+        return np.clip(obs, low, high, out=obs).astype(np.float32)
 
     def goal_space(self) -> spaces.Dict:
         """``TowerArmGoal-v0``'s ``Dict``: goal-free ``observation`` (17), ``achieved_goal``, ``desired_goal``."""

@@ -96,5 +96,5 @@ def step_reward(
         + weights.success * success
         - weights.collision * collision
         - weights.singularity * sing
-        - weights.action * float(np.mean(action**2))
+        - weights.action * float(action @ action) / len(action)
     )

@@ -24,7 +24,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ClosedEnvironmentError, ResetNeeded
 from towerbench.envs.motion import COLLISION_MODES, N_JOINTS, N_LINKS, MotionChecker
-from towerbench.envs.observation import ObservationBounds, measure, step_info
+from towerbench.envs.observation import CLEARANCE_MODES, Measurer, ObservationBounds, step_info
 from towerbench.envs.rendering import FrameRenderer, check_frame_size
 from towerbench.envs.rewards import REWARD_TYPES, RewardWeights, step_reward
 
@@ -36,6 +36,7 @@ from towerbench.types import FloatArray
 from towerbench.world import World
 
 __all__ = [
+    "CLEARANCE_MODES",
     "COLLISION_MODES",
     "CONTROL_MODES",
     "N_JOINTS",
@@ -134,7 +135,7 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
     6–8        tool-tip position (m)                                                  shoulder ± reach
     9–11       goal tool-tip position (m)                                             shoulder ± reach
     12–14      goal − tool tip (m)                                                    ± 2 reach
-    15–21      signed clearance of link1…link6, tool to the tower (m), capped         ± clearance_cap
+    15–21      clearance of link1…link6, tool to the tower (m, see ``clearance``)     ± clearance_cap
     22         manipulability / C_MAX (Yoshikawa, normalized by the arm's maximum)    [0, 1]
     =========  =====================================================================  ==================
 
@@ -177,6 +178,11 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
     * ``margin``: collision margin to the tower (m), as in the benchmark;
     * ``collision``: ``"fast"`` (default: fast checker, PyBullet confirms its flags) or ``"exact"`` (PyBullet
       for every configuration; the same verdicts, slower — a reference);
+    * ``clearance``: how observation indices 15–21 are computed. ``"fast"`` (default): the compiled
+      distance from each link's capsules to the tower primitives
+      (:class:`towerbench.collision.distance.LinkClearances`), a lower bound of PyBullet's closest-point
+      distance that is at most ~1 mm low (cylinders are padded to contain PyBullet's); ``"exact"``:
+      PyBullet's ``getClosestPoints`` per link (~10× slower per step). Collision verdicts never use it;
     * ``queries``: ``None`` (all), ``"train"``, ``"test"``, indices, :class:`Query` objects or a query file;
     * ``dt`` (s), ``max_delta`` (rad), ``goal_tolerance`` (m), ``clearance_cap`` (m): positive and finite;
       ``terminate_on_success``, ``terminate_on_collision``;
@@ -196,7 +202,9 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
     motion checked), ``n_exact_checks`` (of those, asked of PyBullet; 0 after ``reset``).
 
     ## Version History
-    * v0: initial version.
+    * v0: initial version. Within v0, the link clearances (indices 15–21) became the compiled capsule
+      distance by default (``clearance="fast"``, ≤ 1 mm below the former PyBullet values, which
+      ``clearance="exact"`` still gives); seeded rollouts made before that differ by those amounts.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
@@ -210,6 +218,7 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         render_mode: str | None = None,
         queries: str | os.PathLike[str] | Sequence[int | Query] | None = None,
         collision: str = "fast",
+        clearance: str = "fast",
         dt: float = 0.05,
         max_delta: float = 0.05,
         goal_tolerance: float = 0.01,
@@ -229,6 +238,8 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ConfigError(f"unknown render_mode {render_mode!r}; choose one of {self.metadata['render_modes']}")
         if collision not in COLLISION_MODES:
             raise ConfigError(f"unknown collision {collision!r}; choose one of {COLLISION_MODES}")
+        if clearance not in CLEARANCE_MODES:
+            raise ConfigError(f"unknown clearance {clearance!r}; choose one of {CLEARANCE_MODES}")
         self.dt = _positive_finite("dt", dt)
         self.max_delta = _positive_finite("max_delta", max_delta)
         self.goal_tolerance = _positive_finite("goal_tolerance", goal_tolerance)
@@ -256,7 +267,12 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self._bounds = ObservationBounds.for_world(self.world, self.clearance_cap)
         self._renderer = FrameRenderer(self.world, self.width, self.height)
         self.collision = collision
-        self._checker = MotionChecker(self.world, collision)
+        self.clearance = clearance
+        self._measurer = Measurer(self.world, self.clearance_cap, clearance)
+        self._checker = MotionChecker(self.world, collision, self._measurer.fast)
+        # compile (or load from numba's cache) the step's kernels now, not in the first timed step
+        self._measurer.warm()
+        self._checker.warm()
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(N_JOINTS,), dtype=np.float32)
         self.observation_space = self._make_observation_space()
@@ -274,8 +290,8 @@ class TowerArmEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._bounds.box_space()
 
     def _measure(self, q: FloatArray) -> dict[str, Any]:
-        """Everything observed at ``q`` (fresh arrays; see :func:`towerbench.envs.observation.measure`)."""
-        return measure(self.world, q, self._goal, self.clearance_cap)
+        """Everything observed at ``q`` (fresh arrays; see :class:`towerbench.envs.observation.Measurer`)."""
+        return self._measurer(q, self._goal)
 
     def _observation(self) -> Any:
         return self._bounds.box_observation(self._state, self._goal)

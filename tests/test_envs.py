@@ -86,12 +86,32 @@ def test_spaces_and_observation_layout(queries: list[Query] | None) -> None:
         np.testing.assert_allclose(obs[6:9], u.world.ee_position(q), atol=1e-5)
         np.testing.assert_allclose(obs[9:12], u.queries[0].goal_position, atol=1e-5)
         np.testing.assert_allclose(obs[12:15], obs[9:12] - obs[6:9], atol=1e-5)
-        np.testing.assert_allclose(obs[15:22], np.minimum(u.world.link_clearances(q, 0.2), 0.2), atol=1e-6)
+        # the default "fast" clearances: a lower bound of PyBullet's closest points, at most ~1 mm low
+        exact = np.minimum(u.world.link_clearances(q, 0.2), 0.2)
+        assert np.all(obs[15:22] <= exact + 1e-5) and np.all(obs[15:22] >= exact - 1.5e-3), (obs[15:22], exact)
+        np.testing.assert_allclose(obs[15:22], np.clip(u._measurer.fast(q, 0.2), -0.2, 0.2), atol=1e-6)
         assert obs[22] == pytest.approx(rb.manipulability(q) / rb.C_MAX, rel=1e-5)
         assert info["distance"] == pytest.approx(float(np.linalg.norm(obs[12:15])), abs=1e-5)
         assert info["clearance"] == pytest.approx(float(obs[15:22].min()), abs=1e-6)
     finally:
         env.close()
+
+
+def test_exact_clearance_mode_observes_pybullet_closest_points(queries: list[Query] | None) -> None:
+    env = _make("TowerArm-v0", queries, clearance="exact")
+    try:
+        env.action_space.seed(1)
+        obs, _ = env.reset(seed=1)
+        for _ in range(5):
+            q = env.unwrapped.joints
+            np.testing.assert_allclose(
+                obs[15:22], np.minimum(env.unwrapped.world.link_clearances(q, 0.2), 0.2), atol=1e-6
+            )
+            obs, *_ = env.step(env.action_space.sample())
+    finally:
+        env.close()
+    with pytest.raises(towerbench.errors.ConfigError, match="unknown clearance 'sphere'"):
+        gym.make("TowerArm-v0", clearance="sphere")
 
 
 def _flat(obs: object) -> np.ndarray:

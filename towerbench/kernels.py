@@ -80,6 +80,7 @@ def warm_up() -> float:
     clearances(qs[0])
     clearances.batch(qs)
     clearances.tool_tip(qs[0])
+    clearances.observe(qs[0])
     collision_screen.MotionScreen(checker, clearances).first_flag(qs, 1)
     # task-space IK and edges, through the same calls :class:`towerbench.problem.PlanningProblem` makes
     tcp = fk(HOME_Q)

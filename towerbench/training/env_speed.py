@@ -3,7 +3,8 @@
 ``python -m towerbench.training.env_speed`` (or ``pytest -m bench tests/test_env_speed.py -s``) times
 ``TowerArm-v0`` and, when ``panda-gym`` is installed, ``PandaReach-v3`` (PyBullet too) side by side:
 repeats alternate between the envs so that both see the same machine load, and the medians and their ratio
-are printed. ``--vector`` also times ``gym.make_vec(..., vectorization_mode="async")`` with 1, 2, … workers.
+are printed. ``--vector`` also times ``gym.make_vec(..., vectorization_mode="async")`` with 1, 2, … workers;
+``--profile N`` profiles N TowerArm-v0 steps instead (cProfile).
 Episode resets are part of the timed loop (as in training); env construction and a warm-up are not.
 """
 
@@ -89,6 +90,30 @@ def side_by_side(steps: int = 2000, repeats: int = 5, region: int = 2, exact: bo
     return out
 
 
+def profile_steps(steps: int, region: int = 2, top: int = 15) -> str:
+    """cProfile of ``steps`` random-action steps of TowerArm-v0 (after a warm-up): top functions, cumulative time."""
+    import cProfile
+    import io
+    import pstats
+
+    import gymnasium as gym
+
+    import towerbench  # noqa: F401  (registers the envs)
+
+    env = gym.make("TowerArm-v0", region=region)
+    try:
+        steps_per_s(env, 10, seed=0)  # warm-up
+        prof = cProfile.Profile()
+        prof.enable()
+        steps_per_s(env, steps, seed=1, warmup=0)
+        prof.disable()
+    finally:
+        env.close()
+    out = io.StringIO()
+    pstats.Stats(prof, stream=out).sort_stats("cumulative").print_stats(top)
+    return out.getvalue()
+
+
 def format_result(res: dict[str, Any]) -> str:
     """Human-readable lines of :func:`side_by_side`'s result."""
     lines = [f"random actions, {res['steps']} steps x {res['repeats']} alternating repeats, one process:"]
@@ -111,7 +136,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--region", type=int, default=2)
     parser.add_argument("--vector", type=int, nargs="*", default=None, help="async worker counts, e.g. 1 2")
     parser.add_argument("--exact", action="store_true", help='also time collision="exact" (the PyBullet-only check)')
+    parser.add_argument("--profile", type=int, default=0, help="only profile this many TowerArm-v0 steps (cProfile)")
     args = parser.parse_args(argv)
+    if args.profile:
+        print(profile_steps(args.profile, args.region))  # noqa: T201  (a CLI's output)
+        return 0
     print(format_result(side_by_side(args.steps, args.repeats, args.region, args.exact)))  # noqa: T201  (a CLI's output)
     for n in args.vector or []:
         rate = vector_steps_per_s("TowerArm-v0", n, args.steps, region=args.region)

@@ -15,6 +15,13 @@ uniform sampling) on the *held-out* queries, stopping at the first solution, wit
 
 (also ``python -m towerbench.training.sampler {train|evaluate} [key=value ...]``).
 
+On tower variants (:mod:`towerbench.training.sampler_variants`, :mod:`towerbench.training.sampler_heldout`):
+train on generated queries of some variants, choose λ on tuning queries of those variants, evaluate on the
+screened test queries of a held-out variant (anytime, costs at matched budgets)::
+
+    towerbench train-sampler train_variants=[heavy_legs,bolts3,wide_gauge] regions=[1,2,3] runs=1
+    towerbench eval-sampler variant=k_bracing model=leaderboard/rl/learned_sampler_variants.npz regions=[1]
+
 Trials run through the trial engine (:mod:`towerbench.bench.trial`): seeds derive from
 ``SeedSequence([seed, region, query id, run])`` and kernels are compiled before the first timed trial, as in
 ``towerbench run``.
@@ -43,6 +50,19 @@ from towerbench.planners.learned import LearnedSamplerRRTConnect, default_model_
 from towerbench.planners.learned_model import SamplerModel, fit_sampler_model
 from towerbench.problem import make_problem
 from towerbench.queries import Query, load_queries, queries_hash, query_file, split_queries
+from towerbench.training.sampler_heldout import (
+    VARIANT_EVAL_DEFAULTS,
+    endpoint_key,
+    evaluate_variant,
+    write_variant_table,
+)
+from towerbench.training.sampler_variants import (
+    DEFAULT_TOWER,
+    VARIANT_MODEL,
+    VARIANT_TRAIN_DEFAULTS,
+    collect_variant_paths,
+    tune_lam,
+)
 from towerbench.world import World
 
 log = logging.getLogger(__name__)
@@ -58,15 +78,17 @@ TRAIN_DEFAULTS: dict[str, Any] = {
     "max_components": 8,
     "max_queries": None,  # cap of training queries per region (None: all); for quick tests
     "straight": False,  # also learn from straight-line-free queries (their paths only say "the straight line")
+    **VARIANT_TRAIN_DEFAULTS,  # train_variants=[...]: generated queries on tower variants instead (sampler_variants)
 }
 EVAL_DEFAULTS: dict[str, Any] = {
     "model": None,
     "seed": 0,
     "seeds": 10,
     "time_limit": 5.0,
-    "lam": 0.5,
+    "lam": None,  # None: the λ tuned at training (model metadata ``lam``), else 0.5
     "regions": [1, 2, 3],
     "out": "leaderboard/learned_sampler.md",
+    **VARIANT_EVAL_DEFAULTS,  # variant=<name>: the held-out tower variant evaluation (sampler_heldout)
 }
 EVAL_COMMAND = "towerbench eval-sampler"
 
@@ -149,16 +171,43 @@ def train_sampler(argv: Sequence[str]) -> tuple[SamplerModel, Path, float]:
     planner = planner_cls()
     if "task" not in planner.spaces:
         raise ConfigError(f"reference planner {o['planner']!r} must support the task space")
-    paths, shoulders, info = collect_paths(
-        planner,
-        regions,
-        int(o["runs"]),
-        float(o["time_limit"]),
-        int(o["seed"]),
-        o["max_queries"],
-        bool(o["straight"]),
-        None if o["iterations"] is None else int(o["iterations"]),
-    )
+    tuning: list = []
+    if o["train_variants"] is not None:
+        warm_up()  # compile the kernels before the first timed reference run
+        names = [str(v) for v in o["train_variants"]]
+        paths, shoulders, info, tuning = collect_variant_paths(
+            planner, {**o, "train_variants": [v for v in names if v != DEFAULT_TOWER]}, regions
+        )
+        split = "generated queries on the training variants: first n_tune per world tune λ, the next n_train are fitted"
+        if DEFAULT_TOWER in names:  # the benchmark tower too: its frozen training split, as without variants
+            more, more_shoulders, dinfo = collect_paths(
+                planner, regions, int(o["runs"]), float(o["time_limit"]), int(o["seed"]), o["max_queries"],
+                bool(o["straight"]), None if o["iterations"] is None else int(o["iterations"]),
+            )  # fmt: skip
+            for key, items in more.items():
+                paths.setdefault(key, []).extend(items)
+                if key in more_shoulders:
+                    shoulders.setdefault(key, more_shoulders[key])
+            for key in dinfo["training_queries"]:
+                info["training_queries"][f"{DEFAULT_TOWER}/{key}"] = dinfo["training_queries"][key]
+                info["successes"][f"{DEFAULT_TOWER}/{key}"] = dinfo["successes"][key]
+                info["trials"][f"{DEFAULT_TOWER}/{key}"] = dinfo["trials"][key]
+                # every frozen query of the benchmark tower (any split) counts as seen in training
+                info["query_endpoints"] += [list(endpoint_key(q)) for q in load_queries(int(key))]
+            info["train_variants"] = names
+            split += f"; {DEFAULT_TOWER}: the benchmark tower's frozen training split (every fourth query held out)"
+    else:
+        paths, shoulders, info = collect_paths(
+            planner,
+            regions,
+            int(o["runs"]),
+            float(o["time_limit"]),
+            int(o["seed"]),
+            o["max_queries"],
+            bool(o["straight"]),
+            None if o["iterations"] is None else int(o["iterations"]),
+        )
+        split = "train = all but every fourth query (ids 3, 7, 11, ...)"
     metadata = {
         **info,
         "seed": int(o["seed"]),
@@ -169,14 +218,21 @@ def train_sampler(argv: Sequence[str]) -> tuple[SamplerModel, Path, float]:
         "time_limit_s": float(o["time_limit"]),
         "iterations": o["iterations"],
         "space": "task",
-        "split": "train = all but every fourth query (ids 3, 7, 11, ...)",
+        "split": split,
         "straight_line_free_queries_used": bool(o["straight"]),
         "towerbench_version": __version__,
+        "command": " ".join(["towerbench train-sampler", *argv]),
     }
     model = fit_sampler_model(
         paths, shoulders, np.random.default_rng(int(o["seed"])), int(o["max_components"]), metadata=metadata
     )
+    if o["train_variants"] is not None:
+        lam, scores = tune_lam(model, tuning, o)
+        model.metadata.update(lam=lam, lam_tuning=scores, tune_seeds=int(o["tune_seeds"]))
+        model.metadata["tune_time_limit_s"] = float(o["tune_time_limit"])
     out = Path(o["out"]) if o["out"] is not None else default_model_path()
+    if o["train_variants"] is not None and o["out"] is None:
+        out = Path(VARIANT_MODEL)  # never over the shipped (default-tower) model
     elapsed = time.perf_counter() - t0
     model.metadata["train_wall_s"] = round(elapsed, 1)
     digest = model.save(out)
@@ -205,6 +261,7 @@ def train_sampler_main(argv: Sequence[str]) -> int:
 def evaluate(argv: Sequence[str]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Held-out comparison of ``learned`` and ``rrt_star_connect``; one row per region and planner."""
     o = parse_overrides(argv, EVAL_DEFAULTS, command="eval-sampler")
+    o["lam"] = 0.5 if o["lam"] is None else float(o["lam"])
     planners: dict[str, Planner] = {
         "rrt_star_connect": get_planner_class("rrt_star_connect")(),
         "learned": LearnedSamplerRRTConnect(lam=float(o["lam"]), model=o["model"]),
@@ -323,6 +380,12 @@ def evaluate_main(argv: Sequence[str]) -> int:
     """``evaluate [key=value ...]`` (keys: see :data:`EVAL_DEFAULTS`): run and write the table; exit status."""
     if wants_help(argv):
         print(format_usage("eval-sampler", EVAL_DEFAULTS) + "\n" + EVAL_SUMMARY, end="")
+        return 0
+    o = parse_overrides(argv, EVAL_DEFAULTS, command="eval-sampler")
+    if o["variant"] is not None:
+        trials, ctx = evaluate_variant(o)
+        log.info("%s", write_variant_table(trials, ctx, o, argv, Path(o["out"])))
+        log.info("wrote %s", o["out"])
         return 0
     rows, o = evaluate(argv)
     write_table(rows, o, argv, Path(o["out"]))
