@@ -29,6 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
+from towerbench.collision.compiled import _sdf
 from towerbench.collision.fast import SceneLike, _bound_radius, _pack_tower
 from towerbench.errors import ConfigError
 from towerbench.robot.fk_compiled import MDH_ROWS, _manipulability, fk_into
@@ -42,30 +43,6 @@ _INV_PHI = 0.5 * (math.sqrt(5.0) - 1.0)
 TOOL = float(TOOL_LENGTH)
 
 
-@njit(cache=True, inline="always")
-def _sdf_at(j, kind, rot, ctr, par, px, py, pz) -> float:  # noqa: ANN001
-    """Exact signed distance from a point to primitive ``j`` (box, or cylinder along its local z)."""
-    dx = px - ctr[j, 0]
-    dy = py - ctr[j, 1]
-    dz = pz - ctr[j, 2]
-    lx = rot[j, 0, 0] * dx + rot[j, 1, 0] * dy + rot[j, 2, 0] * dz
-    ly = rot[j, 0, 1] * dx + rot[j, 1, 1] * dy + rot[j, 2, 1] * dz
-    lz = rot[j, 0, 2] * dx + rot[j, 1, 2] * dy + rot[j, 2, 2] * dz
-    if kind[j] == 0:
-        qx = abs(lx) - par[j, 0]
-        qy = abs(ly) - par[j, 1]
-        qz = abs(lz) - par[j, 2]
-        ox = max(qx, 0.0)
-        oy = max(qy, 0.0)
-        oz = max(qz, 0.0)
-        return math.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
-    qr = math.sqrt(lx * lx + ly * ly) - par[j, 0]
-    qz = abs(lz) - par[j, 1]
-    orr = max(qr, 0.0)
-    oz = max(qz, 0.0)
-    return math.sqrt(orr * orr + oz * oz) + min(max(qr, qz), 0.0)
-
-
 @njit(cache=True)
 def _segment_sdf_lower(j, kind, rot, ctr, par, ax, ay, az, ex, ey, ez, length, tol, stop) -> float:  # noqa: ANN001
     """Lower bound (within ``tol``) of ``min_t sdf_j(a + t e)``, ``t ∈ [0, 1]``, by golden-section search.
@@ -76,8 +53,8 @@ def _segment_sdf_lower(j, kind, rot, ctr, par, ax, ay, az, ex, ey, ez, length, t
     hi = 1.0
     x1 = hi - _INV_PHI
     x2 = lo + _INV_PHI
-    f1 = _sdf_at(j, kind, rot, ctr, par, ax + x1 * ex, ay + x1 * ey, az + x1 * ez)
-    f2 = _sdf_at(j, kind, rot, ctr, par, ax + x2 * ex, ay + x2 * ey, az + x2 * ez)
+    f1 = _sdf(j, kind, rot, ctr, par, ax + x1 * ex, ay + x1 * ey, az + x1 * ez)
+    f2 = _sdf(j, kind, rot, ctr, par, ax + x2 * ex, ay + x2 * ey, az + x2 * ez)
     while (hi - lo) * length > tol:
         if min(f1, f2) - (hi - lo) * length >= stop:
             break  # a lower bound at every step: the minimiser and x1, x2 all lie in [lo, hi]
@@ -86,13 +63,13 @@ def _segment_sdf_lower(j, kind, rot, ctr, par, ax, ay, az, ex, ey, ez, length, t
             x2 = x1
             f2 = f1
             x1 = hi - _INV_PHI * (hi - lo)
-            f1 = _sdf_at(j, kind, rot, ctr, par, ax + x1 * ex, ay + x1 * ey, az + x1 * ez)
+            f1 = _sdf(j, kind, rot, ctr, par, ax + x1 * ex, ay + x1 * ey, az + x1 * ez)
         else:
             lo = x1
             x1 = x2
             f1 = f2
             x2 = lo + _INV_PHI * (hi - lo)
-            f2 = _sdf_at(j, kind, rot, ctr, par, ax + x2 * ex, ay + x2 * ey, az + x2 * ez)
+            f2 = _sdf(j, kind, rot, ctr, par, ax + x2 * ex, ay + x2 * ey, az + x2 * ez)
     # the minimiser lies in [lo, hi], and so does the best point evaluated; the SDF is 1-Lipschitz
     return min(f1, f2) - (hi - lo) * length
 
@@ -135,13 +112,13 @@ def link_clearances_into(q, mdh, caps, tower, bound_r, allowed, cap, tol, rr, oo
                 if math.sqrt(dx * dx + dy * dy + dz * dz) - bound_r[j] - reach >= best:
                     continue  # the bounding spheres are farther apart than the best so far
                 # 1-Lipschitz SDF: no point of the segment is closer than sdf(midpoint) − length / 2
-                if _sdf_at(j, kind, rot, ctr, par, mx, my, mz) - 0.5 * length - cr[c] >= best:
+                if _sdf(j, kind, rot, ctr, par, mx, my, mz) - 0.5 * length - cr[c] >= best:
                     continue
                 if length > 0.0:
                     stop = best + cr[c]
                     d = _segment_sdf_lower(j, kind, rot, ctr, par, ax, ay, az, ex, ey, ez, length, tol, stop) - cr[c]
                 else:
-                    d = _sdf_at(j, kind, rot, ctr, par, ax, ay, az) - cr[c]
+                    d = _sdf(j, kind, rot, ctr, par, ax, ay, az) - cr[c]
                 if d < best:
                     best = d
         out[k] = best
