@@ -20,15 +20,13 @@ planner:
     bas: false
     multi_constraint: false
     informed: false
-region:
-  id: 1
-  name: region1
-  description: ''
+    objective_cost: false
+region: 1
 space: task
 time_limit: 2.0
 stop_at_first: false
 max_iterations: null
-runs: 10
+runs: 5
 seed: 0
 queries: null
 margin: 0.005
@@ -38,4 +36,7 @@ execute: true
 record: false
 resume: true
 progress: false
-problem_factory: towerbench.bench.runner:tower_problems
+problem_factory: tower
+manipulability_threshold: 0.05
+split: null
+tower_variant: null

@@ -1,9 +1,9 @@
 hydra:
   run:
-    dir: outputs/${planner.name}/region${region.id}/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/${planner.name}/region${region}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: leaderboard/results/named
-    subdir: ${hydra.job.num}_${planner.name}_region${region.id}
+    dir: /work/main/leaderboard/results_new/named
+    subdir: ${hydra.job.num}_${planner.name}_region${region}
   launcher:
     _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
     n_jobs: 2
@@ -22,13 +22,17 @@ hydra:
     max_batch_size: null
     params: null
   help:
-    app_name: ${hydra.job.name}
-    header: '${hydra.help.app_name} is powered by Hydra.
+    app_name: towerbench run
+    header: "usage: towerbench run [HYDRA FLAGS] [key=value ...]\nPlan every query\
+      \ of a tower region with one planner; results under hydra.run.dir (resumable).\n\
+      \  towerbench run planner=bbirrt region=2 runs=50\n  towerbench run -m planner=bbirrt,rrt_star_connect\
+      \ region=1,2,3 hydra/launcher=joblib\n  towerbench run --config-dir DIR planner=my\
+      \    (DIR/planner/my.yaml: name: <registered planner>, params: {...})\nHydra\
+      \ flags (-m, --cfg job, --info, --config-dir, -sc ...) go before the overrides.\n"
+    footer: 'Planners: `towerbench planners`; parameters: planner.params.<key>=<value>
+      (checked before any trial).
 
-      '
-    footer: 'Powered by Hydra (https://hydra.cc)
-
-      Use --hydra-help to view Hydra specific help
+      Use --hydra-help to view Hydra specific help (flags, launchers, shell completion).
 
       '
     template: '${hydra.help.header}
@@ -123,21 +127,21 @@ hydra:
     hydra:
     - hydra/launcher=joblib
     - hydra.launcher.n_jobs=2
-    - hydra.sweep.dir=leaderboard/results/named
+    - hydra.sweep.dir=/work/main/leaderboard/results_new/named
     - hydra.mode=MULTIRUN
     task:
     - planner=rrt_star_connect
-    - region="1"
+    - region=1
     - query_file=named
     - execute=True
-    - runs=10
+    - runs=5
     - time_limit=2.0
     - record=False
     - progress=False
   job:
     name: towerbench_run
     chdir: false
-    override_dirname: execute=True,planner=rrt_star_connect,progress=False,query_file=named,record=False,region="1",runs=10,time_limit=2.0
+    override_dirname: execute=True,planner=rrt_star_connect,progress=False,query_file=named,record=False,region=1,runs=5,time_limit=2.0
     id: towerbench_run_2
     num: 2
     config_name: run
@@ -151,7 +155,7 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: /tmp/wt
     config_sources:
     - path: hydra.conf
       schema: pkg
@@ -162,16 +166,15 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/leaderboard/results/named/2_rrt_star_connect_region1
+    output_dir: /work/main/leaderboard/results_new/named/2_rrt_star_connect_region1
     choices:
-      region: '1'
       planner: rrt_star_connect
       hydra/env: default
       hydra/callbacks: null
       hydra/job_logging: default
       hydra/hydra_logging: default
       hydra/hydra_help: default
-      hydra/help: default
+      hydra/help: towerbench
       hydra/sweeper: basic
       hydra/launcher: joblib
       hydra/output: default

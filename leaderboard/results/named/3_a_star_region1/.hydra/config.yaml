@@ -4,15 +4,12 @@ planner:
     resolution: 0.02
     connect_radius: null
     heuristic_weight: 1.0
-region:
-  id: 1
-  name: region1
-  description: ''
+region: 1
 space: task
 time_limit: 2.0
 stop_at_first: false
 max_iterations: null
-runs: 10
+runs: 5
 seed: 0
 queries: null
 margin: 0.005
@@ -22,4 +19,7 @@ execute: true
 record: false
 resume: true
 progress: false
-problem_factory: towerbench.bench.runner:tower_problems
+problem_factory: tower
+manipulability_threshold: 0.05
+split: null
+tower_variant: null

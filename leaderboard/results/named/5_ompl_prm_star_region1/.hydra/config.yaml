@@ -1,15 +1,12 @@
 planner:
   name: ompl_prm_star
   params: {}
-region:
-  id: 1
-  name: region1
-  description: ''
+region: 1
 space: task
 time_limit: 2.0
 stop_at_first: false
 max_iterations: null
-runs: 10
+runs: 5
 seed: 0
 queries: null
 margin: 0.005
@@ -19,4 +16,7 @@ execute: true
 record: false
 resume: true
 progress: false
-problem_factory: towerbench.bench.runner:tower_problems
+problem_factory: tower
+manipulability_threshold: 0.05
+split: null
+tower_variant: null

@@ -1,8 +1,8 @@
 - planner=ompl_prm_star
-- region="1"
+- region=1
 - query_file=named
 - execute=True
-- runs=10
+- runs=5
 - time_limit=2.0
 - record=False
 - progress=False

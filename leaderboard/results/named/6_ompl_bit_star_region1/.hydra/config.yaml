@@ -9,15 +9,12 @@ planner:
     just_in_time_sampling: false
     drop_samples_on_prune: false
     stop_on_soln_improvement: false
-region:
-  id: 1
-  name: region1
-  description: ''
+region: 1
 space: task
 time_limit: 2.0
 stop_at_first: false
 max_iterations: null
-runs: 10
+runs: 5
 seed: 0
 queries: null
 margin: 0.005
@@ -27,4 +24,7 @@ execute: true
 record: false
 resume: true
 progress: false
-problem_factory: towerbench.bench.runner:tower_problems
+problem_factory: tower
+manipulability_threshold: 0.05
+split: null
+tower_variant: null

@@ -1,7 +1,0 @@
-- planner=ompl_prm_star
-- region="1"
-- queries=[0,1,2,3,4,5,6,7,8,9]
-- runs=5
-- time_limit=2.0
-- record=False
-- progress=False

@@ -1,7 +1,0 @@
-- planner=rrt_star_connect
-- region="2"
-- queries=[0,1,2,3,4,5,6,7,8,9]
-- runs=5
-- time_limit=2.0
-- record=False
-- progress=False

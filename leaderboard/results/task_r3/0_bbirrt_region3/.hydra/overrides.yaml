@@ -1,0 +1,7 @@
+- planner=bbirrt
+- region=3
+- split=test
+- runs=5
+- time_limit=2.0
+- record=False
+- progress=False
