@@ -31,11 +31,11 @@ log = logging.getLogger("towerbench")
 USAGE = """usage: towerbench <command> [key=value ...]      (towerbench <command> --help: its keys)
 
 commands:
-  run           plan (Hydra app): planner=<name> region=<1|2|3> [space=task|joint] [runs=N] [-m for sweeps]
+  run           plan (Hydra app): planner=<name> region=<1|2|3> [space=task|joint|task_free] [split=test] [runs=N] [-m for sweeps]
   export        region=<N> out=<DIR> [climb=<m>] [margin=<m>]: tower/robot URDF + scene.json
   show          region=<N> [query=<k>] [out=<file.png>]: render the region with the robot at start and goal
   leaderboard   results=<DIR> [out=<DIR>]: aggregate results.jsonl files into tables and plots
-  gen-queries   region=<N> [space=task|joint] [variant=<v>] [n=<per split>]: screened query sets (maintainers)
+  gen-queries   region=<N> [space=task|joint|task_free] [variant=<v>] [n=<per split>]: screened query sets (maintainers)
   tune          [seeds=3] [params=<name>]: re-choose the measured defaults on the tuning split -> docs/planners.md
   train         algo=<sac|td3|ppo> region=<N> [out=<DIR>]: SB3 training on TowerArm-v0 (needs the [rl] extra)
   train-sampler out=<file.npz> [seed=..]: refit the learned sampler on the training queries (CPU, minutes)

@@ -20,8 +20,9 @@ class ProblemAPI(Protocol):
     """What planners receive.
 
     Attributes:
-        space: ``"task"`` (3-D end-effector position, fixed tool orientation, IK on a fixed branch) or
-            ``"joint"`` (6-D configuration space).
+        space: ``"task"`` (3-D end-effector position, fixed tool orientation, IK on a fixed branch),
+            ``"joint"`` (6-D configuration space) or ``"task_free"`` (5-D: the tool-tip position and the tool
+            axis tilted within a cone, IK on the query's branch).
         dim: Dimension of the planning space.
         lower: Lower bounds of the planning space, shape ``(dim,)``.
         upper: Upper bounds, shape ``(dim,)``.
