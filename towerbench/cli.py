@@ -31,7 +31,7 @@ log = logging.getLogger("towerbench")
 USAGE = """usage: towerbench <command> [key=value ...]      (towerbench <command> --help: its keys)
 
 commands:
-  run           plan (Hydra app): planner=<name> region=<1|2|3> [space=task|joint|task_free] [split=test] [runs=N] [-m for sweeps]
+  run           plan (Hydra app): planner=<name> region=<1|2|3> [space=task|joint|task_free] [split=test] [-m: sweep]
   export        region=<N> out=<DIR> [climb=<m>] [margin=<m>]: tower/robot URDF + scene.json
   show          region=<N> [query=<k>] [out=<file.png>]: render the region with the robot at start and goal
   leaderboard   results=<DIR> [out=<DIR>]: aggregate results.jsonl files into tables and plots
