@@ -207,6 +207,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         "python -m towerbench.training.baselines "
         + f"--steps {args.steps} --seeds {seeds} --eval-freq {args.eval_freq}"
     )
+    if args.baselines != list(BASELINES):
+        command += " --baselines " + " ".join(args.baselines)
+    if args.out != Path("leaderboard/rl"):
+        command += f" --out {args.out}"
     if not args.report_only:
         for seed in args.seeds:  # seed-major: an interrupted sweep has every baseline on its first seeds
             for name in args.baselines:
