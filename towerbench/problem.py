@@ -33,11 +33,9 @@ from towerbench.errors import ConfigError, InvalidStateError, QueryError
 from towerbench.queries import Query, get_query
 from towerbench.robot.fk_compiled import manipulability_compiled
 from towerbench.robot.ik_compiled import (
-    MAX_SAMPLES_FACTOR,
-    MAX_SAMPLES_MIN,
-    MAX_SPLIT,
     TaskEdge,
     ik_branch_compiled,
+    subdivide,
 )
 from towerbench.robot.sweep import MAX_LINK_RADIUS, edge_sweeps, joint_sweep_radii
 from towerbench.robot.task_free_compiled import CONE_HALF_ANGLE, TILT_LENGTH, TaskFreeEdge, in_cone
@@ -293,15 +291,9 @@ class PlanningProblem:
             k = np.ceil(edge_sweeps(qs, self._radii) / max_sweep).astype(int)
             if (k <= 1).all():
                 return qs
-            dt = np.diff(t)
-            if (dt[k > 1] < 1e-7).any():  # IK jumps: branch discontinuity
+            t = subdivide(t, k, n_coarse)  # None: IK jumps (a branch discontinuity) or too many samples
+            if t is None:
                 return None
-            k = np.clip(k, 1, MAX_SPLIT)
-            if k.sum() + 1 > max(MAX_SAMPLES_MIN, MAX_SAMPLES_FACTOR * n_coarse):
-                return None
-            seg = np.repeat(np.arange(len(k)), k)
-            frac = (np.arange(len(seg)) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
-            t = np.append(t[seg] + frac * dt[seg], 1.0)
         return None
 
     def _configs_free(self, qs: FloatArray, chunk: int = 32) -> bool:

@@ -35,6 +35,24 @@ MAX_SAMPLES_FACTOR = 16
 #: Most parts one step of a task edge is split into per refinement round.
 MAX_SPLIT = 64
 _TWO_PI = 2.0 * math.pi
+
+
+def subdivide(t: np.ndarray, k: np.ndarray, n_coarse: int) -> np.ndarray | None:
+    """One refinement round of the numpy references: step ``i`` of the parameters ``t`` split into ``k[i]``.
+
+    Returns:
+        The refined parameters, or None where IK jumps (a step that needs splitting is already shorter than
+        1e-7: a branch discontinuity) or the edge would need more than the sample cap.
+    """
+    dt = np.diff(t)
+    if (dt[k > 1] < 1e-7).any():
+        return None
+    k = np.clip(k, 1, MAX_SPLIT)
+    if k.sum() + 1 > max(MAX_SAMPLES_MIN, MAX_SAMPLES_FACTOR * n_coarse):
+        return None
+    seg = np.repeat(np.arange(len(k)), k)
+    frac = (np.arange(len(seg)) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
+    return np.append(t[seg] + frac * dt[seg], 1.0)
 _CONSTS = (
     np.ascontiguousarray(MDH_ALPHA, dtype=np.float64), np.ascontiguousarray(MDH_OFFSET, dtype=np.float64),
     np.ascontiguousarray(JOINT_LOWER, dtype=np.float64), np.ascontiguousarray(JOINT_UPPER, dtype=np.float64),

@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit
 
 from towerbench.robot.fk_compiled import MDH_ROWS
-from towerbench.robot.ik_compiled import _CONSTS, MAX_SAMPLES_FACTOR, MAX_SAMPLES_MIN, MAX_SPLIT, _ik_point
+from towerbench.robot.ik_compiled import _CONSTS, MAX_SAMPLES_FACTOR, MAX_SAMPLES_MIN, MAX_SPLIT, _ik_point, subdivide
 from towerbench.robot.mdh import TOOL_LENGTH, WRIST_TO_FLANGE
 from towerbench.robot.sweep import ARM_CAPSULES, edge_sweeps, sample_geometry_into, segment_sweep
 from towerbench.types import BoolArray, FloatArray
@@ -346,15 +346,9 @@ class TaskFreeEdge:
             if (k <= 1).all():
                 inside = (qs >= lower - 1e-12) & (qs <= upper + 1e-12)
                 return qs if inside.all() else None
-            dt = np.diff(t)
-            if (dt[k > 1] < 1e-7).any():
+            t = subdivide(t, k, n_coarse)  # None: IK jumps (a branch discontinuity) or too many samples
+            if t is None:
                 return None
-            k = np.clip(k, 1, MAX_SPLIT)
-            if k.sum() + 1 > max(MAX_SAMPLES_MIN, MAX_SAMPLES_FACTOR * n_coarse):
-                return None
-            seg = np.repeat(np.arange(len(k)), k)
-            frac = (np.arange(len(seg)) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
-            t = np.append(t[seg] + frac * dt[seg], 1.0)
         return None
 
 
