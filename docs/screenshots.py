@@ -48,7 +48,8 @@ def leaderboard_site(out: Path) -> None:
         write_leaderboard(
             REPO / "leaderboard" / "results",
             tmp,
-            command="towerbench leaderboard results=leaderboard/results out=leaderboard",
+            command="towerbench leaderboard results=leaderboard/results out=leaderboard mixed_commits=true",
+            mixed_commits=True,
         )
         page = Path(tmp, "site", "index.html").as_uri()
         browser = chromium(*WINDOW)

@@ -304,7 +304,7 @@ def site_data(
     sections = []
     for key, groups in grouped.items():
         if isinstance(key, TableKey):  # a tier or held-out tower of a region: its own section
-            sid, title, region = key.stem, key.title, key.region
+            sid, title, region = key.stem, key.title.replace("`", ""), key.region  # Markdown quotes: not HTML
             table_rows = [r for r in rows if r.get("table", f"region{r['region']}") == sid]
         else:
             sid, title, region = f"region{key}", f"Region {key}", int(key)
