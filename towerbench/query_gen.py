@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -59,9 +59,17 @@ def _candidate(rng: np.random.Generator, world: World) -> tuple[FloatArray, int,
 
 
 def iter_candidates(
-    world: World, rng: np.random.Generator, near: float = 0.15, max_attempts: int = 500_000
+    world: World,
+    rng: np.random.Generator,
+    near: float = 0.15,
+    max_attempts: int = 500_000,
+    tool_lower_bound: Callable[[FloatArray], float] | None = None,
 ) -> Iterator[Query]:
-    """Candidate queries with both ends near the tower (tool within ``near`` of a member) and IK on one branch."""
+    """Candidate queries with both ends near the tower (tool within ``near`` of a member) and IK on one branch.
+
+    ``tool_lower_bound(q)``, where given, is a cheap lower bound of the tool's distance to the tower: a bound
+    above ``near`` rejects without asking PyBullet, so the candidates are the same, found faster.
+    """
     from towerbench.problem import PlanningProblem
 
     tool_link = len(rb.ARM_LINKS) - 1
@@ -72,6 +80,8 @@ def iter_candidates(
         prob = PlanningProblem(world, cand, "task")
         joints = [prob.to_joints(p) for p in (start, goal)]
         if any(j is None for j in joints):
+            continue
+        if tool_lower_bound is not None and any(tool_lower_bound(j) > near for j in joints):
             continue
         if any(world.link_clearances(j)[tool_link] > near for j in joints):
             continue

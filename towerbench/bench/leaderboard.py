@@ -232,7 +232,10 @@ def write_leaderboard(
     combined = out / "leaderboard.csv"
     combined.write_text(render_csv(all_rows), encoding="utf-8")
     index = out / "index.md"
-    index.write_text(render_index(list(tables), plot_files, loaded.records, loaded, command), encoding="utf-8")
+    named = named_rows(loaded.records, n_boot=1)
+    claim_list = claim_items(loaded.records, named)  # once, for index.md and the page
+    text = render_index(list(tables), plot_files, loaded.records, loaded, command, named, claim_list)
+    index.write_text(text, encoding="utf-8")
     written += [combined, index]
     if site:
         written += write_site(
@@ -245,7 +248,7 @@ def write_leaderboard(
             n_boot=n_boot,
             command=command,
             profile=manipulability_profile,
-            claims=claim_items(loaded.records, named_rows(loaded.records, n_boot=1))[0],
+            claims=claim_list[0],
         )
     return written
 

@@ -291,6 +291,7 @@ def render_region_markdown(
 
     ``title`` names the table (default ``Region <r>``; a tier or a held-out tower says so).
     """
+    groups = group_trials(records).get(region, {})
     parts = [
         f"# {title or f'Region {region}'}: measured planning results",
         "",
@@ -319,8 +320,8 @@ def render_region_markdown(
         "",
         paper.PAPER_FOOTNOTE,
         "",
-        *render_budget_markdown(budget_rows(group_trials(records).get(region, {}), budget_values), budget_values),
-        *render_difficulty_markdown(group_trials(records).get(region, {})),
+        *render_budget_markdown(budget_rows(groups, budget_values), budget_values),
+        *render_difficulty_markdown(groups),
         "## Planner parameters",
         "",
         *_params_lines(records),
@@ -339,19 +340,20 @@ def claim_items(
     return claims.claims(tables, named), label
 
 
-def render_claims_section(records: Sequence[Record], named: Sequence[Record], split: str | None = "test") -> list[str]:
-    """The claims table (:mod:`towerbench.bench.claims`) of ``records``, computed from their rows."""
-    return claims.render_claims(*claim_items(records, named, split))
-
-
 def render_index(
     tables: Sequence[TableKey],
     plot_files: dict[TableKey, list[str]],
     records: Sequence[Record],
     loaded: LoadedResults,
     command: str,
+    named: Sequence[Record] | None = None,
+    claim_list: tuple[list[claims.Claim], str] | None = None,
 ) -> str:
-    """The ``index.md`` file linking tables, CSVs and plots (main slice first, then tiers and held-out towers)."""
+    """The ``index.md`` file linking tables, CSVs and plots (main slice first, then tiers and held-out towers).
+
+    ``named`` (:func:`named_rows`) and ``claim_list`` (:func:`claim_items`) are computed from ``records`` where
+    the caller has not already.
+    """
     parts = [
         "# towerbench leaderboard",
         "",
@@ -374,9 +376,9 @@ def render_index(
             links = ", ".join(f"[{Path(p).stem.rsplit('_', 1)[1]}]({p})" for p in plot_files.get(k, []))
             if links:
                 parts.append(f"- {k.title}: {links}")
-    named = named_rows(records, n_boot=1)
+    named = named_rows(records, n_boot=1) if named is None else named
     parts += ["", *render_named_table(named)]
-    parts += [*render_claims_section(records, named)]
+    parts += claims.render_claims(*(claim_items(records, named) if claim_list is None else claim_list))
     parts += [
         "## Paper, Table 6 (Test A on the physical robot; reported, not measured here) †",
         "",

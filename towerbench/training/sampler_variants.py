@@ -40,7 +40,7 @@ from towerbench.planners.learned import LearnedSamplerRRTConnect
 from towerbench.planners.learned_model import SamplerModel
 from towerbench.problem import PlanningProblem
 from towerbench.queries import Query
-from towerbench.query_gen import _candidate
+from towerbench.query_gen import iter_candidates
 from towerbench.tower.variants import variant_names, variant_world
 from towerbench.training.sampler_heldout import endpoint_key
 
@@ -82,27 +82,16 @@ def candidates(
 ) -> Iterator[Query]:
     """:func:`towerbench.query_gen.iter_candidates`'s candidates, decided the same way at a fraction of the cost.
 
-    The same draws (:func:`towerbench.query_gen._candidate` on the same generator) and the same tests (IK on
-    the branch at both ends, tool link within ``near`` of the tower by PyBullet's distance), but the
-    tool-distance test first asks the compiled lower bound (:class:`towerbench.collision.distance.LinkClearances`):
-    a bound above ``near`` rejects (PyBullet's distance is at least the bound), otherwise PyBullet decides.
+    The generator's own loop with the compiled lower bound of the tool distance
+    (:class:`towerbench.collision.distance.LinkClearances`) as its pre-filter: a bound above ``near`` rejects
+    (PyBullet's distance is at least the bound), otherwise PyBullet decides.
     ``tests/test_learned_variants.py`` checks the two yield the same queries.
     """
     from towerbench.collision.distance import LinkClearances
 
     fast = LinkClearances(world)
     tool = len(rb.ARM_LINKS) - 1
-    nan = np.full(6, np.nan)
-    for _ in range(max_attempts):
-        rot, branch, start, goal = _candidate(rng, world)
-        cand = Query(0, "", rot, branch, start, goal, nan, nan)
-        prob = PlanningProblem(world, cand, "task")
-        joints = [prob.to_joints(p) for p in (start, goal)]
-        if any(j is None for j in joints):
-            continue
-        if any(fast(j, 0.5)[tool] > near or world.link_clearances(j)[tool] > near for j in joints):
-            continue
-        yield cand
+    yield from iter_candidates(world, rng, near, max_attempts, tool_lower_bound=lambda q: fast(q, 0.5)[tool])
 
 
 def generate_queries(
