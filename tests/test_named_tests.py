@@ -27,16 +27,8 @@ from towerbench.twin.named_search import (
     shortest_route,
     singular_factors,
 )
-from towerbench.world import World
 
 REASONS = {"ok", "contact", "singular", "tracking", "goal_not_reached"}
-
-
-@pytest.fixture(scope="module")
-def world1():
-    w = World(1)
-    yield w
-    w.close()
 
 
 @pytest.fixture(scope="module")

@@ -16,14 +16,6 @@ from towerbench.twin.icp import point_to_plane_rmse
 from towerbench.twin.model_cloud import surface_distance
 from towerbench.twin.named import build_named_queries, load_named_queries
 from towerbench.twin.scan import TowerScanner, default_viewpoints
-from towerbench.world import World
-
-
-@pytest.fixture(scope="module")
-def world1():
-    w = World(1)
-    yield w
-    w.close()
 
 
 @pytest.fixture(scope="module")
