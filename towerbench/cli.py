@@ -41,6 +41,7 @@ commands:
   train-sampler out=<file.npz> [seed=..]: refit the learned sampler on the training queries (CPU, minutes)
   eval-sampler  [seeds=10]: learned vs uniform sampling on held-out queries -> leaderboard/learned_sampler.md
   perf          [n=..]: collision-check cost and agreement, fast vs exact; planners side by side
+  first-solution [tables=[..]] [seeds=5]: bbirrt's first solution vs OMPL RRTConnect's total, per table
   planners      list registered planners
   register      region=<N> [seed=<s>] [out=<DIR>]: simulated scan + PL-ICP registration of the digital twin
   execute       region=1 query=<test_a|test_b|k> planner=<name>: plan, then execute in simulation
@@ -126,6 +127,7 @@ COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "tune": _cmd_optional("towerbench.bench.tuning", "tune_main"),
     "train": _cmd_optional("towerbench.training.sb3", "train_main"),
     "perf": _cmd_optional("towerbench.bench.perf", "perf_main"),
+    "first-solution": _cmd_optional("towerbench.bench.first_solution", "first_solution_main"),
     "train-sampler": _cmd_optional("towerbench.training.sampler", "train_sampler_main"),
     "eval-sampler": _cmd_optional("towerbench.training.sampler", "evaluate_main"),
     "register": _cmd_optional("towerbench.twin.cli", "register_main"),

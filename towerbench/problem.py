@@ -164,6 +164,12 @@ class PlanningProblem:
             self.start = self._joints_or_ik(query.start_joints, query.start_position, "start")
             self.goal = self._joints_or_ik(query.goal_joints, query.goal_position, "goal")
             self.resolution = self.max_sweep / float(np.linalg.norm(self._radii))
+        # the single-state paths (is_valid, is_motion_valid) compare bounds on Python floats: a numpy
+        # call costs microseconds each, and BAS and OMPL's samplers test one state at a time
+        self._lower_f = [float(v) for v in self.lower]
+        self._upper_f = [float(v) for v in self.upper]
+        self._pose_template = np.eye(4)[None].copy()  # _ik's per-row pose before the position is set
+        self._pose_template[0, :3, :3] = self._tool_rot_base
         if validate:
             self.validate()
 
@@ -189,8 +195,7 @@ class PlanningProblem:
     def _ik(self, positions: FloatArray) -> FloatArray | None:
         """IK on the query's branch for world positions ``(n, 3)``; rows that fail are NaN."""
         p_base = (positions - self._world.base_pose[:3, 3]) @ self._world.base_pose[:3, :3]
-        t = np.broadcast_to(np.eye(4), (len(positions), 4, 4)).copy()
-        t[:, :3, :3] = self._tool_rot_base
+        t = np.repeat(self._pose_template, len(positions), axis=0)
         t[:, :3, 3] = p_base
         q, ok = ik_branch_compiled(t, self.query.branch)
         q[~ok] = np.nan
@@ -234,8 +239,25 @@ class PlanningProblem:
         ok = np.all((xs >= self.lower) & (xs <= self.upper), axis=1)
         return ok & in_cone(xs) if self.space == "task_free" else ok
 
+    def _in_bounds_one(self, x: FloatArray) -> bool:
+        """:meth:`_in_bounds` of one state on Python floats (NaN fails every comparison, as in the batch)."""
+        for v, lo, hi in zip(x.tolist(), self._lower_f, self._upper_f, strict=True):
+            if not lo <= v <= hi:
+                return False
+        return self.space != "task_free" or bool(in_cone(x[None])[0])
+
     def is_valid(self, x: State) -> bool:
-        return bool(self.is_valid_batch(np.asarray(x, float)[None])[0])
+        x = np.asarray(x, float)
+        if x.shape != (self.dim,):
+            return bool(self.is_valid_batch(x[None])[0])
+        # the same tests and numerics as is_valid_batch on one row, without its array bookkeeping
+        self.n_config_checks += 1
+        if not self._in_bounds_one(x):
+            return False
+        q = self.to_joints_batch(x[None])[0]
+        if np.isnan(q).any():
+            return False
+        return not self._checker.in_collision(q)
 
     def is_valid_batch(self, xs: FloatArray) -> BoolArray:
         xs = np.atleast_2d(np.asarray(xs, float))
@@ -316,7 +338,10 @@ class PlanningProblem:
         self.n_motion_checks += 1
         a = np.asarray(a, float)
         b = np.asarray(b, float)
-        if not (self._in_bounds(np.stack([a, b])).all()):
+        if a.shape != (self.dim,) or b.shape != (self.dim,):
+            if not self._in_bounds(np.stack([a, b])).all():
+                return False
+        elif not (self._in_bounds_one(a) and self._in_bounds_one(b)):
             return False
         if self.space != "joint":
             return self._task_motion_valid(a, b)

@@ -23,6 +23,7 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+from towerbench.planners.common.tree import list_distance
 
 from towerbench.planner import Deadline
 from towerbench.types import FloatArray, State
@@ -55,19 +56,21 @@ class Beetle:
     ) -> None:
         self.x_best = np.asarray(x0, dtype=float).copy()
         self.target = np.asarray(target, dtype=float).copy()
+        self._target = self.target.tolist()
         self.L_step = float(L_step)
         self.eta = float(eta)
         self.d0 = self.L_step if d0 is None else float(d0)
         self.lower = None if lower is None else np.asarray(lower, dtype=float)
         self.upper = None if upper is None else np.asarray(upper, dtype=float)
         self.max_redraws = int(max_redraws)
+        self._bounds = None if self.lower is None else list(zip(self.lower.tolist(), self.upper.tolist(), strict=True))
         self.t = 0
         self.updates = 0
         self.f_best = self.F(self.x_best)
 
     def F(self, x: State) -> float:
         """Distance of ``x`` to the target (Eq. 6)."""
-        return float(np.sqrt(np.sum((np.asarray(x) - self.target) ** 2)))
+        return list_distance(np.asarray(x, dtype=float).tolist(), self._target)
 
     @property
     def step(self) -> float:
@@ -80,9 +83,9 @@ class Beetle:
         return self.d0 * math.exp(-self.eta * self.t)
 
     def _in_bounds(self, x: State) -> bool:
-        if self.lower is None:
+        if self._bounds is None:
             return True
-        return bool(np.all(x >= self.lower) and np.all(x <= self.upper))
+        return all(lo <= v <= hi for v, (lo, hi) in zip(np.asarray(x, dtype=float).tolist(), self._bounds, strict=True))
 
     def update(
         self,
@@ -105,6 +108,9 @@ class Beetle:
         self.updates += 1
         n = self.x_best.shape[0]
         step, spacing = self.step, self.spacing
+        # Python floats for the few-coordinate arithmetic (numpy's per-call cost dominates at n <= 6);
+        # the results equal numpy's elementwise ones (same operations, same order)
+        best = self.x_best.tolist()
         for k in range(self.max_redraws + 1):
             if k > 0 and deadline is not None and deadline.expired():
                 break  # the first draw always runs: the update's random stream does not depend on timing
@@ -112,20 +118,22 @@ class Beetle:
             norm = float(np.linalg.norm(r))
             if norm == 0.0:
                 continue
-            direction = r / norm
-            x_left = self.x_best + spacing * direction
-            x_right = self.x_best - spacing * direction
-            s = np.sign(self.F(x_left) - self.F(x_right))
-            x_new = self.x_best - step * direction * s
+            direction = (r / norm).tolist()
+            x_left = [b + spacing * d for b, d in zip(best, direction, strict=True)]
+            x_right = [b - spacing * d for b, d in zip(best, direction, strict=True)]
+            df = list_distance(x_left, self._target) - list_distance(x_right, self._target)
+            s = 1.0 if df > 0.0 else (-1.0 if df < 0.0 else 0.0)
+            x_new = [b - step * d * s for b, d in zip(best, direction, strict=True)]
             if probes is not None:
-                probes.extend((x_left, x_right, x_new))
+                probes.extend((np.array(x_left), np.array(x_right), np.array(x_new)))
             if s == 0.0 or not self._in_bounds(x_new):
                 continue
-            if is_valid is not None and not is_valid(x_new):
+            x_arr = np.array(x_new)
+            if is_valid is not None and not is_valid(x_arr):
                 continue  # collision trigger: recompute the direction (Eq. 3)
-            f_new = self.F(x_new)
+            f_new = list_distance(x_new, self._target)
             if f_new < self.f_best:
-                self.x_best = x_new
+                self.x_best = x_arr
                 self.f_best = f_new
                 return True
             break

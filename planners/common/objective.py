@@ -99,13 +99,13 @@ def evaluate(
     xi = tree.x[idx]
     diff = np.asarray(x_rand, dtype=float) - xi
     d = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-    t = np.where(d > step, step / np.maximum(d, 1e-300), 1.0)
+    t = np.minimum(step / np.maximum(d, 1e-300), 1.0)  # = step/d beyond one step, else 1
     x_new = xi + t[:, None] * diff
     g = x_new - tree.target
     dist_goal = np.sqrt(np.einsum("ij,ij->i", g, g))
     P = dist_goal + tree.sum_goal[idx]
     denom = max(float(L_step), float(dist_goal.max(initial=0.0)), 1e-300)
-    P_bar = np.clip(dist_goal / denom, 0.0, 1.0)
+    P_bar = _unit(dist_goal / denom)
     qi = tree.q[idx]
     ci = tree.manip[idx]
     if q_rand is None:
@@ -116,10 +116,15 @@ def evaluate(
         R = t * t * np.einsum("ij,ij->i", dq, dq)
         c_new = ci + t * (float(c_rand) - ci)
     M = (c_new + tree.sum_manip[idx]) / (tree.depth[idx] + 2.0)
-    R_bar = np.clip(R / R_MAX, 0.0, 1.0)
-    M_bar = np.clip(1.0 - M / max(float(c_max), 1e-300), 0.0, 1.0)
+    R_bar = _unit(R / R_MAX)
+    M_bar = _unit(1.0 - M / max(float(c_max), 1e-300))
     O = P_bar + alpha * R_bar + (1.0 - alpha) * M_bar  # noqa: E741
     return ObjectiveTerms(idx, x_new, P, R, M, P_bar, R_bar, M_bar, O)
+
+
+def _unit(x: FloatArray) -> FloatArray:
+    """``np.clip(x, 0, 1)`` through the ufuncs (the same values, without ``clip``'s per-call overhead)."""
+    return np.minimum(np.maximum(x, 0.0), 1.0)
 
 
 def select(

@@ -207,7 +207,7 @@ class RRTStarOps:
             return -1, True
         reached = d <= self.step
         x_new = np.array(x_target, dtype=float) if reached else x_from + diff * (self.step / d)
-        if not reached and np.array_equal(x_new, x_from):
+        if not reached and bool((x_new == x_from).all()):
             return -1, False  # the step is below the state's floating-point resolution: no progress
         kin = self.kin(x_new)
         if kin is None:

@@ -13,6 +13,8 @@ rewire costs one subtree walk plus vectorized updates.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from towerbench.types import FloatArray, State
@@ -85,7 +87,7 @@ class Tree:
         self.x[i] = x
         self.parent[i] = parent
         self.cost[i] = cost
-        gd = 0.0 if self.target is None else float(np.sqrt(np.sum((x - self.target) ** 2)))
+        gd = 0.0 if self.target is None else list_distance(self.x[i].tolist(), self.target.tolist())
         self.goal_dist[i] = gd
         if q is not None:
             self.q[i] = q
@@ -232,3 +234,16 @@ class Tree:
             children[int(new_par[c])].append(c)
         self.children = children
         return old_to_new
+
+
+def list_distance(x: list[float], target: list[float]) -> float:
+    """Euclidean distance of two coordinate lists, summed in order (numpy's order for short vectors).
+
+    For the few coordinates of a state, Python floats beat numpy's per-call cost; the value equals
+    ``np.sqrt(np.sum((x - target) ** 2))`` (same operations in the same order).
+    """
+    s = 0.0
+    for a, b in zip(x, target, strict=True):
+        d = a - b
+        s += d * d
+    return math.sqrt(s)

@@ -1,0 +1,171 @@
+"""``towerbench first-solution``: bbirrt's time to its first solution against OMPL RRTConnect's whole run.
+
+Usage: ``towerbench first-solution [tables=[task:1,joint:2,task:2:heavy_legs,...]] [planner=bbirrt]
+[baseline=ompl_rrt_connect] [seeds=5] [time_limit=2.0] [out=<file.md>]``.
+
+Issue 11 asks, in each tier, for bbirrt's first-solution time to stay below OMPL RRTConnect's total time with
+the same checker. The leaderboard states it per table from the sweeps; this benchmark measures it side by side
+and says why where it does not hold. For every table (tier, region, held-out tower) it runs both planners
+on each test query and seed, interleaved in one process (the same load for both, kernels warmed first),
+with the protocol's trial seeds, checker (fast, exact dense re-check), resolution and steering step. The
+planner stops at its first solution (``stop_at_first``: the search up to that point is the same as in a
+full run); the baseline runs its own stop rule, which for RRTConnect is the first solution too.
+
+Per table it prints the medians over queries of the per-query medians: the times, and what the two searches
+cost until then — motion checks and configurations checked. The configurations checked are the shared
+checker's work, so they show whether a difference comes from the search (how much it checks) or from the
+planner's own overhead per check.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+from towerbench.args import parse_overrides
+from towerbench.errors import ConfigError
+from towerbench.planner import Budget, make_planner
+
+#: The leaderboard's tables: ``space:region[:tower variant]``.
+TABLES = (
+    "task:1",
+    "task:2",
+    "task:3",
+    "joint:1",
+    "joint:2",
+    "joint:3",
+    "task_free:1",
+    "task_free:2",
+    "task_free:3",
+    "task:1:k_bracing",
+    "task:3:k_bracing",
+    "task:2:heavy_legs",
+)
+DEFAULTS: dict[str, object] = {
+    "tables": list(TABLES),
+    "planner": "bbirrt",
+    "baseline": "ompl_rrt_connect",
+    "seeds": 5,
+    "time_limit": 2.0,
+    "out": None,
+}
+
+
+@dataclass
+class Row:
+    """One table's medians over queries (of per-query medians over seeds); times in seconds."""
+
+    table: str
+    queries: int
+    first_s: float
+    baseline_s: float
+    configs: float
+    baseline_configs: float
+    motions: float
+    baseline_motions: float
+
+    @property
+    def below(self) -> bool:
+        """Whether the planner's first solution comes before the baseline's total time."""
+        return self.first_s < self.baseline_s
+
+
+def _median_of_medians(per_query: list[list[float]]) -> float:
+    meds = [statistics.median(v) for v in per_query if v]
+    return statistics.median(meds) if meds else float("nan")
+
+
+def parse_table(spec: str) -> tuple[str, int, str | None]:
+    """``"space:region[:variant]"`` → ``(space, region, variant)``."""
+    parts = str(spec).split(":")
+    if len(parts) not in (2, 3) or not parts[1].isdigit():
+        raise ConfigError(f"first-solution: a table is space:region[:variant], got {spec!r}")
+    return parts[0], int(parts[1]), parts[2] if len(parts) == 3 else None
+
+
+def measure_table(spec: str, planner: str, baseline: str, seeds: int, time_limit: float) -> Row:
+    """Run both planners on every test query of one table (see the module docstring)."""
+    from towerbench.bench.problems import TowerProblems
+    from towerbench.bench.trial import run_trial, trial_seed
+
+    space, region, variant = parse_table(spec)
+    src = TowerProblems(region, space, 0.005, split="test", tower_variant=variant)
+    try:
+        src.warm_up()
+        names = src.query_names()
+        runs = {planner: Budget(time_limit=time_limit, stop_at_first=True), baseline: Budget(time_limit=time_limit)}
+        rec: dict[str, dict[str, list[list[float]]]] = {
+            p: {k: [[] for _ in names] for k in ("t", "c", "m")} for p in runs
+        }
+        for q in range(len(names)):
+            for run in range(seeds):
+                for name, budget in runs.items():  # interleaved: both see the same machine state
+                    _, rng = trial_seed(0, region, q, run)
+                    out = run_trial(make_planner(name), src.problem(q), budget, rng)
+                    if not out.success or out.result is None:
+                        continue
+                    first = out.result.first_solution_time_s if name == planner else out.time_s
+                    rec[name]["t"][q].append(float(first if first is not None else out.time_s))
+                    rec[name]["c"][q].append(float(out.collision_checks))
+                    rec[name]["m"][q].append(float(out.motion_checks))
+    finally:
+        src.close()
+    a, b = rec[planner], rec[baseline]
+    return Row(
+        spec,
+        len(names),
+        _median_of_medians(a["t"]),
+        _median_of_medians(b["t"]),
+        _median_of_medians(a["c"]),
+        _median_of_medians(b["c"]),
+        _median_of_medians(a["m"]),
+        _median_of_medians(b["m"]),
+    )
+
+
+def render(rows: Sequence[Row], planner: str, baseline: str, seeds: int, command: str) -> str:
+    """The Markdown table and its summary line."""
+    lines = [
+        f"Command: `{command}` ({seeds} seeds per test query; medians over queries of per-query medians).",
+        "",
+        f"| Table | Queries | `{planner}` first solution (ms) | `{baseline}` total (ms) | Ratio | Below | "
+        f"Configurations checked: `{planner}` to first / `{baseline}` | Motion checks: `{planner}` / `{baseline}` |",
+        "|---|---:|---:|---:|---:|---|---:|---:|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r.table} | {r.queries} | {1000 * r.first_s:.1f} | {1000 * r.baseline_s:.1f} | "
+            f"{r.first_s / r.baseline_s:.2f} | {'yes' if r.below else 'no'} | "
+            f"{r.configs:.0f} / {r.baseline_configs:.0f} | {r.motions:.0f} / {r.baseline_motions:.0f} |"
+        )
+    below = [r for r in rows if r.below]
+    lines += ["", f"Below in {len(below)} of {len(rows)} tables."]
+    return "\n".join(lines) + "\n"
+
+
+def first_solution_main(argv: Sequence[str], out: TextIO | None = None) -> int:
+    """Run the benchmark; prints the table (and writes it to ``out=`` when given)."""
+    out = sys.stdout if out is None else out
+    opts = parse_overrides(argv, DEFAULTS, command="first-solution")
+    tables = [str(t) for t in opts["tables"]]  # type: ignore[union-attr]
+    for t in tables:
+        parse_table(t)
+    seeds, limit = int(opts["seeds"]), float(opts["time_limit"])  # type: ignore[arg-type]
+    if seeds < 1 or not limit > 0:
+        raise ConfigError("first-solution: seeds must be >= 1 and time_limit > 0")
+    planner, baseline = str(opts["planner"]), str(opts["baseline"])
+    make_planner(planner), make_planner(baseline)  # unknown names fail before any world is built
+    t0 = time.perf_counter()
+    rows = [measure_table(t, planner, baseline, seeds, limit) for t in tables]
+    command = "towerbench first-solution " + " ".join(argv) if argv else "towerbench first-solution"
+    text = render(rows, planner, baseline, seeds, command.strip())
+    print(text, file=out, end="")
+    print(f"({time.perf_counter() - t0:.0f} s)", file=out)
+    if opts["out"] is not None:
+        Path(str(opts["out"])).write_text(text)
+    return 0
