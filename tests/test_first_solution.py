@@ -6,8 +6,9 @@ import io
 
 import pytest
 
-from towerbench.bench.first_solution import Row, first_solution_main, parse_table, render
+from towerbench.bench.first_solution import Row, first_solution_main, parse_table, render, screened_test_tables
 from towerbench.errors import ConfigError, TowerbenchError
+from towerbench.queries import load_split
 
 
 def test_parse_table_forms() -> None:
@@ -16,6 +17,16 @@ def test_parse_table_forms() -> None:
     for bad in ("task", "task:x", "a:1:b:c"):
         with pytest.raises(ConfigError):
             parse_table(bad)
+
+
+def test_default_tables_are_the_packaged_test_sets() -> None:
+    tables = screened_test_tables()
+    for t in ("task:1", "task:2", "task:3", "joint:2", "task_free:3", "task:2:heavy_legs", "task:1:k_bracing"):
+        assert t in tables
+    assert len(tables) == len(set(tables))
+    for t in tables:  # each names a set that loads
+        space, region, variant = parse_table(t)
+        assert load_split(region, "test", space=space, variant=variant)
 
 
 def test_render_counts_the_tables_below() -> None:

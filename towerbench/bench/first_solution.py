@@ -1,6 +1,6 @@
 """``towerbench first-solution``: bbirrt's time to its first solution against OMPL RRTConnect's whole run.
 
-Usage: ``towerbench first-solution [tables=[task:1,joint:2,task:2:heavy_legs,...]] [planner=bbirrt]
+Usage: ``towerbench first-solution [tables=all|[task:1,joint:2,task:2:heavy_legs,...]] [planner=bbirrt]
 [baseline=ompl_rrt_connect] [seeds=5] [time_limit=2.0] [out=<file.md>]``.
 
 Issue 11 asks, in each tier, for bbirrt's first-solution time to stay below OMPL RRTConnect's total time with
@@ -19,6 +19,7 @@ planner's own overhead per check.
 
 from __future__ import annotations
 
+import json
 import statistics
 import sys
 import time
@@ -28,26 +29,14 @@ from pathlib import Path
 from typing import TextIO
 
 from towerbench.args import parse_overrides
+from towerbench.bench.config import SPACES
 from towerbench.errors import ConfigError
 from towerbench.planner import Budget, make_planner
 
-#: The leaderboard's tables: ``space:region[:tower variant]``.
-TABLES = (
-    "task:1",
-    "task:2",
-    "task:3",
-    "joint:1",
-    "joint:2",
-    "joint:3",
-    "task_free:1",
-    "task_free:2",
-    "task_free:3",
-    "task:1:k_bracing",
-    "task:3:k_bracing",
-    "task:2:heavy_legs",
-)
+#: ``tables=all`` (the default): every screened test set in the package (:func:`screened_test_tables`).
+ALL_TABLES = "all"
 DEFAULTS: dict[str, object] = {
-    "tables": list(TABLES),
+    "tables": ALL_TABLES,
     "planner": "bbirrt",
     "baseline": "ompl_rrt_connect",
     "seeds": 5,
@@ -78,6 +67,23 @@ class Row:
 def _median_of_medians(per_query: list[list[float]]) -> float:
     meds = [statistics.median(v) for v in per_query if v]
     return statistics.median(meds) if meds else float("nan")
+
+
+def screened_test_tables() -> list[str]:
+    """Every screened test set in the package, as ``space:region[:variant]`` (the leaderboard's tables)."""
+    from towerbench.resources import asset_path
+
+    index = json.loads((asset_path("queries") / "index.json").read_text())
+    out = []
+    for name in sorted(index):
+        parts = name.removesuffix(".json").split(".")
+        if len(parts) < 2 or parts[-1] != "test" or not parts[0].startswith("region"):
+            continue
+        mid = parts[1:-1]  # [variant][, space]
+        space = mid.pop() if mid and mid[-1] in SPACES else "task"
+        variant = mid[0] if mid else None
+        out.append(f"{space}:{parts[0].removeprefix('region')}" + (f":{variant}" if variant else ""))
+    return out
 
 
 def parse_table(spec: str) -> tuple[str, int, str | None]:
@@ -152,7 +158,8 @@ def first_solution_main(argv: Sequence[str], out: TextIO | None = None) -> int:
     """Run the benchmark; prints the table (and writes it to ``out=`` when given)."""
     out = sys.stdout if out is None else out
     opts = parse_overrides(argv, DEFAULTS, command="first-solution")
-    tables = [str(t) for t in opts["tables"]]  # type: ignore[union-attr]
+    given = opts["tables"]
+    tables = screened_test_tables() if given == ALL_TABLES else [str(t) for t in given]  # type: ignore[union-attr]
     for t in tables:
         parse_table(t)
     seeds, limit = int(opts["seeds"]), float(opts["time_limit"])  # type: ignore[arg-type]
