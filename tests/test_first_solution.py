@@ -40,6 +40,8 @@ def test_render_counts_the_tables_below() -> None:
     assert [ln.split("|")[6].strip() for ln in body] == ["yes", "no", "no"]
     assert "| 0.50 |" in body[0] and "1900 / 1700" in body[1]
     assert "Below in 1 of 3 tables." in text
+    # joint:2 checked more (the search), joint:3 the same (the planner's own work)
+    assert "in 1 of these 2 tables (joint:2)" in text and "in 1 (joint:3) it checked no more" in text
 
 
 def test_bad_input_is_refused_before_any_world() -> None:

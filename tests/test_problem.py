@@ -196,3 +196,25 @@ def test_compiled_manipulability_matches_numpy() -> None:
     got = np.array([manipulability_compiled(q) for q in qs])
     assert np.allclose(got, rb.manipulability(qs), rtol=1e-9, atol=1e-15)
     assert manipulability_compiled(np.zeros(6)) == pytest.approx(float(rb.manipulability(np.zeros(6))), abs=1e-15)
+
+
+@pytest.mark.parametrize("space", ["task", "joint", "task_free"])
+def test_single_state_paths_equal_the_batch(world2: World, space: str) -> None:
+    """``is_valid``'s one-state path (bounds on floats) answers as ``is_valid_batch``, edge cases included."""
+    prob = make_problem(2, 0, space, world=world2)
+    rng = np.random.default_rng(1)
+    span = prob.upper - prob.lower
+    xs = [prob.sample(rng) for _ in range(150)]
+    xs += [prob.lower - 1e-9 * span, prob.upper + 1e-9 * span, prob.lower.copy(), prob.upper.copy()]
+    bad = prob.start.copy()
+    bad[0] = np.nan
+    xs.append(bad)
+    xs += [prob.lower - 0.2 * span + 1.4 * span * rng.random(prob.dim) for _ in range(50)]  # partly outside
+    xs = np.array(xs)
+    assert np.array_equal(prob.is_valid_batch(xs), [prob.is_valid(x) for x in xs])
+    n0 = prob.n_config_checks
+    prob.is_valid(xs[0])
+    assert prob.n_config_checks == n0 + 1
+    # a motion with an end outside the bounds is invalid on either path
+    assert not prob.is_motion_valid(prob.start, prob.upper + 0.1 * span)
+    assert not prob.is_motion_valid(bad, prob.start)

@@ -209,12 +209,14 @@ class RRTStarOps:
         x_new = np.array(x_target, dtype=float) if reached else x_from + diff * (self.step / d)
         if not reached and bool((x_new == x_from).all()):
             return -1, False  # the step is below the state's floating-point resolution: no progress
+        # the motion check first: most rejected steps collide, and a valid motion has IK at its end, so
+        # the node's kinematics (IK and manipulability) are only computed for a node that is added
+        if not self.problem.is_motion_valid(x_from, x_new):
+            return -1, False
         kin = self.kin(x_new)
         if kin is None:
             return -1, False
         q, c = kin
-        if not self.problem.is_motion_valid(x_from, x_new):
-            return -1, False
         # choose parent: cheapest near node with a valid motion, checked lazily in cost order
         sq = tree.sq_dists(x_new)
         r = self.radius(tree.n + 1)

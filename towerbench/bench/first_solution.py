@@ -151,6 +151,20 @@ def render(rows: Sequence[Row], planner: str, baseline: str, seeds: int, command
         )
     below = [r for r in rows if r.below]
     lines += ["", f"Below in {len(below)} of {len(rows)} tables."]
+    above = [r for r in rows if not r.below]
+    if above:
+        more = [r.table for r in above if r.configs > r.baseline_configs]
+        fewer = [r.table for r in above if r.configs <= r.baseline_configs]
+        lines += [
+            "",
+            f"Where it is not below: `{planner}` checked more configurations than `{baseline}` before its first "
+            f"solution in {len(more)} of these {len(above)} tables"
+            + (f" ({', '.join(more)}): there the search itself costs more" if more else "")
+            + f"; in {len(fewer)}"
+            + (f" ({', '.join(fewer)})" if fewer else "")
+            + " it checked no more, so the difference is the planner's own work per iteration (the checker's "
+            "share is the same or smaller).",
+        ]
     return "\n".join(lines) + "\n"
 
 
