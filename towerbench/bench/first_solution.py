@@ -137,7 +137,8 @@ def measure_table(spec: str, planner: str, baseline: str, seeds: int, time_limit
 def render(rows: Sequence[Row], planner: str, baseline: str, seeds: int, command: str) -> str:
     """The Markdown table and its summary line."""
     lines = [
-        f"Command: `{command}` ({seeds} seeds per test query; medians over queries of per-query medians).",
+        f"Command: `{command}` ({seeds} seeds per test query; medians over queries of per-query medians over the "
+        "successful trials).",
         "",
         f"| Table | Queries | `{planner}` first solution (ms) | `{baseline}` total (ms) | Ratio | Below | "
         f"Configurations checked: `{planner}` to first / `{baseline}` | Motion checks: `{planner}` / `{baseline}` |",
