@@ -94,7 +94,7 @@ def _region_claims(region: int, rows: Sequence[Record]) -> list[Claim]:
                 paper_ratio,
                 f"{bbi['cost_mean_cm']:.2f} vs {a['cost_mean_cm']:.2f} cm (×{ratio:.3f})",
                 HOLDS if ok else FAILS,
-                f"within {100 * (COST_CLOSE - 1):.0f} %"
+                f"at most {100 * (COST_CLOSE - 1):.0f} % above A* (means over each planner's successful trials)"
                 if ok
                 else f"more than {100 * (COST_CLOSE - 1):.0f} % above A*",
             )

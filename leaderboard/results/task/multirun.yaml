@@ -2,11 +2,11 @@ hydra:
   run:
     dir: outputs/${planner.name}/region${region}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: /work/main/leaderboard/results_new/task
+    dir: /tmp/newres/task
     subdir: ${hydra.job.num}_${planner.name}_region${region}
   launcher:
     _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
-    n_jobs: 2
+    n_jobs: 1
     backend: null
     prefer: processes
     require: null
@@ -126,12 +126,12 @@ hydra:
   overrides:
     hydra:
     - hydra/launcher=joblib
-    - hydra.launcher.n_jobs=2
-    - hydra.sweep.dir=/work/main/leaderboard/results_new/task
+    - hydra.launcher.n_jobs=1
+    - hydra.sweep.dir=/tmp/newres/task
     - hydra.mode=MULTIRUN
     task:
     - planner=bbirrt,bbirrt_cost,bbirrt_no_objective,bbirrt_no_informed,bas_rrt_star_connect,rrt_star_connect,informed_rrt_star,a_star,ompl_rrt_connect,ompl_prm_star,ompl_bit_star
-    - region=1,2
+    - region=1,2,3
     - split=test
     - runs=5
     - time_limit=2.0
@@ -140,7 +140,7 @@ hydra:
   job:
     name: towerbench_run
     chdir: false
-    override_dirname: planner=bbirrt,bbirrt_cost,bbirrt_no_objective,bbirrt_no_informed,bas_rrt_star_connect,rrt_star_connect,informed_rrt_star,a_star,ompl_rrt_connect,ompl_prm_star,ompl_bit_star,progress=false,record=false,region=1,2,runs=5,split=test,time_limit=2.0
+    override_dirname: planner=bbirrt,bbirrt_cost,bbirrt_no_objective,bbirrt_no_informed,bas_rrt_star_connect,rrt_star_connect,informed_rrt_star,a_star,ompl_rrt_connect,ompl_prm_star,ompl_bit_star,progress=false,record=false,region=1,2,3,runs=5,split=test,time_limit=2.0
     id: ???
     num: ???
     config_name: run
@@ -154,7 +154,7 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/wt
+    cwd: /tmp/wt_bcdca15
     config_sources:
     - path: hydra.conf
       schema: pkg

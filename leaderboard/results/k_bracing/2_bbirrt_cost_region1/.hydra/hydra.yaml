@@ -2,7 +2,7 @@ hydra:
   run:
     dir: outputs/${planner.name}/region${region}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: /work/main/leaderboard/results_new/k_bracing
+    dir: /tmp/newres/k_bracing
     subdir: ${hydra.job.num}_${planner.name}_region${region}
   launcher:
     _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
@@ -127,7 +127,7 @@ hydra:
     hydra:
     - hydra/launcher=joblib
     - hydra.launcher.n_jobs=2
-    - hydra.sweep.dir=/work/main/leaderboard/results_new/k_bracing
+    - hydra.sweep.dir=/tmp/newres/k_bracing
     - hydra.mode=MULTIRUN
     task:
     - planner=bbirrt_cost
@@ -155,7 +155,7 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/wt
+    cwd: /tmp/wt_bcdca15
     config_sources:
     - path: hydra.conf
       schema: pkg
@@ -166,7 +166,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/leaderboard/results_new/k_bracing/2_bbirrt_cost_region1
+    output_dir: /tmp/newres/k_bracing/2_bbirrt_cost_region1
     choices:
       planner: bbirrt_cost
       hydra/env: default

@@ -2,11 +2,11 @@ hydra:
   run:
     dir: outputs/${planner.name}/region${region}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: /work/main/leaderboard/results_new/task
+    dir: /tmp/newres/task
     subdir: ${hydra.job.num}_${planner.name}_region${region}
   launcher:
     _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
-    n_jobs: 2
+    n_jobs: 1
     backend: null
     prefer: processes
     require: null
@@ -126,8 +126,8 @@ hydra:
   overrides:
     hydra:
     - hydra/launcher=joblib
-    - hydra.launcher.n_jobs=2
-    - hydra.sweep.dir=/work/main/leaderboard/results_new/task
+    - hydra.launcher.n_jobs=1
+    - hydra.sweep.dir=/tmp/newres/task
     - hydra.mode=MULTIRUN
     task:
     - planner=bbirrt
@@ -154,7 +154,7 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/wt
+    cwd: /tmp/wt_bcdca15
     config_sources:
     - path: hydra.conf
       schema: pkg
@@ -165,7 +165,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/leaderboard/results_new/task/1_bbirrt_region2
+    output_dir: /tmp/newres/task/1_bbirrt_region2
     choices:
       planner: bbirrt
       hydra/env: default

@@ -2,7 +2,7 @@ hydra:
   run:
     dir: outputs/${planner.name}/region${region}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: /work/main/leaderboard/results_new/task_free
+    dir: /tmp/newres/task_free
     subdir: ${hydra.job.num}_${planner.name}_region${region}
   launcher:
     _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
@@ -127,7 +127,7 @@ hydra:
     hydra:
     - hydra/launcher=joblib
     - hydra.launcher.n_jobs=2
-    - hydra.sweep.dir=/work/main/leaderboard/results_new/task_free
+    - hydra.sweep.dir=/tmp/newres/task_free
     - hydra.mode=MULTIRUN
     task:
     - planner=bbirrt
@@ -155,7 +155,7 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/wt
+    cwd: /tmp/wt_bcdca15
     config_sources:
     - path: hydra.conf
       schema: pkg
@@ -166,7 +166,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/leaderboard/results_new/task_free/2_bbirrt_region3
+    output_dir: /tmp/newres/task_free/2_bbirrt_region3
     choices:
       planner: bbirrt
       hydra/env: default

@@ -1,0 +1,8 @@
+- planner=bbirrt_no_objective
+- region=2
+- split=test
+- tower_variant=bolts3
+- runs=3
+- time_limit=2.0
+- record=False
+- progress=False

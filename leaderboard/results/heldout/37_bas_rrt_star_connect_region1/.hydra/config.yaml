@@ -1,0 +1,42 @@
+planner:
+  name: bas_rrt_star_connect
+  params:
+    iter_max: null
+    refine_iterations: 10
+    step_size: null
+    L_step: null
+    eta: 0.05
+    d0: null
+    alpha: 0.5
+    goal_bias: 0.05
+    bas_phase_iterations: 100
+    bas_max_redraws: 10
+    rewire_radius: null
+    gamma: null
+    objective_k: 10
+    objective_fallback: true
+    prune_threshold: 0.05
+    max_probes: 4000
+    bas: true
+    multi_constraint: false
+    informed: false
+    objective_cost: false
+region: 1
+space: task
+time_limit: 2.0
+stop_at_first: false
+max_iterations: null
+runs: 3
+seed: 0
+queries: null
+margin: 0.005
+collision: fast
+query_file: null
+execute: false
+record: false
+resume: true
+progress: false
+problem_factory: tower
+manipulability_threshold: 0.05
+split: test
+tower_variant: bolts3

@@ -1,0 +1,8 @@
+- planner=bas_rrt_star_connect
+- region=1
+- split=test
+- tower_variant=bolts3
+- runs=3
+- time_limit=2.0
+- record=False
+- progress=False

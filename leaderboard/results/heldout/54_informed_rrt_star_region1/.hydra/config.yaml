@@ -1,0 +1,29 @@
+planner:
+  name: informed_rrt_star
+  params:
+    iter_max: 1000
+    step_size: null
+    goal_bias: 0.05
+    rewire_radius: null
+    gamma: null
+    prune_threshold: 0.05
+    informed: true
+region: 1
+space: task
+time_limit: 2.0
+stop_at_first: false
+max_iterations: null
+runs: 3
+seed: 0
+queries: null
+margin: 0.005
+collision: fast
+query_file: null
+execute: false
+record: false
+resume: true
+progress: false
+problem_factory: tower
+manipulability_threshold: 0.05
+split: test
+tower_variant: heavy_legs

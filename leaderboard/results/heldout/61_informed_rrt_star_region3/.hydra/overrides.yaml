@@ -1,0 +1,8 @@
+- planner=informed_rrt_star
+- region=3
+- split=test
+- tower_variant=bolts3
+- runs=3
+- time_limit=2.0
+- record=False
+- progress=False

@@ -1,0 +1,8 @@
+- planner=a_star
+- region=3
+- split=test
+- tower_variant=wide_gauge
+- runs=3
+- time_limit=2.0
+- record=False
+- progress=False

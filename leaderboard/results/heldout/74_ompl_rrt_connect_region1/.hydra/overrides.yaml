@@ -1,0 +1,8 @@
+- planner=ompl_rrt_connect
+- region=1
+- split=test
+- tower_variant=wide_gauge
+- runs=3
+- time_limit=2.0
+- record=False
+- progress=False

@@ -1,0 +1,22 @@
+planner:
+  name: ompl_prm_star
+  params: {}
+region: 1
+space: task
+time_limit: 2.0
+stop_at_first: false
+max_iterations: null
+runs: 3
+seed: 0
+queries: null
+margin: 0.005
+collision: fast
+query_file: null
+execute: false
+record: false
+resume: true
+progress: false
+problem_factory: tower
+manipulability_threshold: 0.05
+split: test
+tower_variant: bolts3
