@@ -8,6 +8,7 @@ import hashlib
 import io
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -470,11 +471,24 @@ def test_the_committed_leaderboard_regenerates_byte_identically(tmp_path: Path) 
     """The command in leaderboard/README.md, run on the committed results, reproduces the committed tables."""
     assert COMMITTED_COMMAND in (REPO / "leaderboard" / "README.md").read_text()
     out = tmp_path / "leaderboard"
-    written = lb.write_leaderboard(REPO / "leaderboard" / "results", out, command=COMMITTED_COMMAND, mixed_commits=True)
+    # the tables only (plots and the page are tested on small results elsewhere; on the 4468 committed trials
+    # they cost most of a minute): index.md then lacks its "## Plots" list, which must name the committed PNGs
+    written = lb.write_leaderboard(
+        REPO / "leaderboard" / "results", out, command=COMMITTED_COMMAND, mixed_commits=True, make_plots=False,
+        site=False,
+    )
     names = [p.relative_to(out).as_posix() for p in written if p.suffix in (".md", ".csv")]
     assert "index.md" in names and "region1.md" in names
+    index = (REPO / "leaderboard" / "index.md").read_text()
+    head, plots = index.split("\n## Plots\n", 1)
+    plots, tail = plots.split("\n## ", 1) if "\n## " in plots else (plots, None)
+    linked = set(re.findall(r"\(plots/([^)]+\.png)\)", plots))
+    assert linked and linked <= {p.name for p in (REPO / "leaderboard" / "plots").glob("*.png")}
+    without_plots = head.rstrip("\n") + "\n" + ("" if tail is None else "\n## " + tail)
     for name in names:
         got, committed = (out / name).read_bytes(), (REPO / "leaderboard" / name).read_bytes()
+        if name == "index.md":
+            committed = without_plots.encode()
         diff = difflib.unified_diff(committed.decode().splitlines(), got.decode().splitlines(), lineterm="", n=0)
         assert got == committed, f"{name} differs from the committed file:\n" + "\n".join(list(diff)[:20])
 
