@@ -55,8 +55,8 @@ SITE_DIR = "site"
 ASSETS: tuple[str, ...] = ("site.css", "site.js")
 #: Id of the ``<script type="application/json">`` element holding the data.
 DATA_ID = "towerbench-data"
-#: Decimal places kept for path coordinates (metres: 10 µm) and joint angles (rad).
-COORD_DIGITS = 5
+#: Decimal places kept for path coordinates (metres: 0.1 mm, finer than the page can show) and joint angles (rad).
+COORD_DIGITS = 4
 
 #: Summary table columns: (row key, header, decimals; None = text).
 SUMMARY_COLUMNS: tuple[tuple[str, str, int | None], ...] = (
@@ -332,8 +332,14 @@ def site_data(
                 make_trial,
             )
         )
+    # a planner's parameters repeat in every one of its trials: the page keeps each distinct set once
+    param_sets: dict[str, int] = {}
+    for t in (t for t in trials if "planner_params" in t):
+        key = json.dumps(t.pop("planner_params"), sort_keys=True, default=str)
+        t["params"] = param_sets.setdefault(key, len(param_sets))
     data: dict[str, Any] = {
         "title": "towerbench leaderboard",
+        "planner_params": [json.loads(k) for k in param_sets],
         "provenance": {
             "trials": len(loaded.records),
             "files": len(loaded.files),

@@ -254,7 +254,7 @@
     aside.append(
       el("details", {}, [
         el("summary", { text: "Planner parameters" }),
-        el("pre", { id: "detail-params", text: JSON.stringify(t.planner_params, null, 1) }),
+        el("pre", { id: "detail-params", text: JSON.stringify(data.planner_params[t.params], null, 1) }),
       ]),
     );
     aside.append(el("h3", { text: "Manipulability along the path" }));
