@@ -85,7 +85,8 @@ class Beetle:
     def _in_bounds(self, x: State) -> bool:
         if self._bounds is None:
             return True
-        return all(lo <= v <= hi for v, (lo, hi) in zip(np.asarray(x, dtype=float).tolist(), self._bounds, strict=True))
+        values = x if isinstance(x, list) else np.asarray(x, dtype=float).tolist()  # update() passes a list
+        return all(lo <= v <= hi for v, (lo, hi) in zip(values, self._bounds, strict=True))
 
     def update(
         self,
