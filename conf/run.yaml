@@ -1,4 +1,4 @@
-# towerbench run: the benchmark (Hydra app). Schema: towerbench.bench.config.RunConfig.
+# towerbench run: the benchmark (Hydra app). Schema: towerbench.experiment.config.RunConfig.
 #   towerbench run planner=bbirrt region=2 [space=joint] [runs=50] [queries=[0,3]] [time_limit=5]
 #   towerbench run -m planner=bbirrt,rrt_star_connect region=1,2 hydra/launcher=joblib   (Hydra flags first)
 # Own planner configs: towerbench run --config-dir DIR planner=my   (DIR/planner/my.yaml: name + params)
@@ -22,7 +22,7 @@ margin: 0.005          # collision margin (m)
 collision: fast        # fast (conservative numba spheres) | exact (PyBullet); paths are always re-checked exactly
 query_file: null       # optional path to a user query file (towerbench-queries/1 format); named = the paper's Tests A/B
 execute: false         # execute every successful path in simulation (TOPP-RA + PyBullet) and record the outcome
-record: true           # MCAP recording when towerbench.bench.recording is installed
+record: true           # MCAP recording of the trials (trials.mcap, for Foxglove)
 resume: true           # skip trials already in this output dir's results.jsonl
 progress: true         # progress bar on stderr
 split: null            # tuning | test: the screened query set of that split (null: the legacy frozen set)

@@ -42,7 +42,7 @@ def leaderboard_site(out: Path) -> None:
     """``docs/img/leaderboard_site.png`` from the committed results."""
     from selenium.webdriver.common.by import By
 
-    from towerbench.bench.leaderboard import write_leaderboard
+    from towerbench.report.leaderboard import write_leaderboard
 
     with tempfile.TemporaryDirectory() as tmp:
         write_leaderboard(

@@ -5,9 +5,9 @@ from __future__ import annotations
 import logging
 import sys
 
+from towerbench.queries.named import get_named_query, load_named_queries
 from towerbench.twin.cli import simulate_registration
-from towerbench.twin.named import get_named_query
-from towerbench.twin.plots import FIG8B_PLANNERS, FIG8B_SEEDS, fig8b_runs, minima_table, plot_manipulability
+from towerbench.twin.plots import FIG8B_PLANNERS, FIG8B_RUNS, fig8b_runs, minima_table, plot_manipulability
 from towerbench.world import World
 
 
@@ -30,15 +30,15 @@ def registration_table(regions: tuple[int, ...] = (1, 2, 3), seeds: tuple[int, .
             )
 
 
-def search(top: int = 4, seeds: tuple[int, ...] = (0, 1, 2, 3, 4)) -> None:
+def search(top: int = 4, runs: tuple[int, ...] = (0, 1, 2, 3, 4)) -> None:
     """The Test B search: every candidate with a leg-blocked straight line, then the separation of the best kept.
 
     Prints one markdown row per evaluated candidate (kept first, lowest shortest-route minimum first), then,
-    for the first ``top`` kept ones, each baseline's dense-path minimum per seed (2 s, default stop rules)
-    and in how many seeds at least one baseline dips below 0.05 C_MAX. Test B is the first kept candidate that
-    separates in at least 4 of 5 seeds (``towerbench.twin.named.TEST_B``).
+    for the first ``top`` kept ones, each baseline's dense-path minimum per run (2 s, default stop rules; base
+    seed 0, the candidate's query id 0) and in how many runs at least one baseline dips below 0.05 C_MAX.
+    Test B is the first kept candidate that separates in at least 4 of 5 runs (``towerbench.queries.named.TEST_B``).
     """
-    from towerbench.twin.named_search import BASELINES, path_minima, search_test_b, separates
+    from towerbench.queries.named_search import BASELINES, path_minima, search_test_b, separates
 
     with World(1) as world:
         results = search_test_b(world)
@@ -62,9 +62,9 @@ def search(top: int = 4, seeds: tuple[int, ...] = (0, 1, 2, 3, 4)) -> None:
             s = r.summary()
             print("| " + " | ".join(str(s.get(k, "—")) for k in keys) + " |", flush=True)
         for r in [r for r in results if r.kept][:top]:
-            mins = path_minima(world, r.query, BASELINES, seeds)
+            mins = path_minima(world, r.query, BASELINES, runs)
             sep = separates(mins)
-            print(f"\n{r.candidate}: separates in {sum(sep)} of {len(sep)} seeds")
+            print(f"\n{r.candidate}: separates in {sum(sep)} of {len(sep)} runs")
             for name, vals in mins.items():
                 print(f"  {name}: " + ", ".join("fail" if v is None else f"{v:.3f}" for v in vals), flush=True)
 
@@ -76,7 +76,7 @@ def test_b_facts() -> None:
 
     from towerbench import robot as rb
     from towerbench.problem import PlanningProblem
-    from towerbench.twin.named_search import (
+    from towerbench.queries.named_search import (
         ManipulabilityAwareProblem,
         blocking_members,
         route_profile,
@@ -114,11 +114,18 @@ def test_b_facts() -> None:
 
 
 def fig8b(out_dir: str = "docs/img") -> None:
-    """Fig. 8b (manipulability along each planner's path, seed 0) and the minima table over seeds, both tests."""
+    """Fig. 8b (manipulability along each planner's path, run 0) and the minima table over runs, both tests.
+
+    The trials are the leaderboard's named sweep's (base seed 0, region 1, the query's place in the named file,
+    runs 0-4), so the deterministic planners' rows match its records.
+    """
+    order = list(load_named_queries())
     with World(1) as world:
         for name in ("test_a", "test_b"):
-            runs = fig8b_runs(get_named_query(name), FIG8B_PLANNERS, FIG8B_SEEDS, world=world)
-            title = f"Test {name[-1].upper()}: manipulability along the path (seed 0)"
+            runs = fig8b_runs(
+                get_named_query(name), FIG8B_PLANNERS, FIG8B_RUNS, world=world, query_index=order.index(name)
+            )
+            title = f"Test {name[-1].upper()}: manipulability along the path (run 0)"
             plot_manipulability(
                 {p: c[0] for p, c in runs.items() if c[0] is not None},
                 f"{out_dir}/{name}_manipulability.png",

@@ -17,7 +17,7 @@ asking PyBullet about most of them:
   flags the exact checker rejects are passed over, and the screen resumes after them.
 
 The verdict is therefore the exact checker's — a reported collision is a real one and no real collision is
-missed — at the fast checker's cost on the free stretches (``tests/test_env_checker.py`` compares both on
+missed — at the fast checker's cost on the free stretches (``tests/envs/test_env_checker.py`` compares both on
 random motions). ``mode="exact"`` asks the exact checker about every configuration (the reference).
 """
 

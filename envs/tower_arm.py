@@ -7,7 +7,7 @@ environment instance in ``__init__`` and closed in :meth:`TowerArmEnv.close`; ``
 The pieces live next to this module: reward terms in :mod:`towerbench.envs.rewards`, observation building in
 :mod:`towerbench.envs.observation`, the step motion check in :mod:`towerbench.envs.motion` and frames in
 :mod:`towerbench.envs.rendering`; the train/test split of the query sets is
-:func:`towerbench.queries.split_queries`.
+:func:`towerbench.queries.model.episode_pool`.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from towerbench.envs.rewards import REWARD_TYPES, RewardWeights, step_reward
 from towerbench import robot as rb
 from towerbench.errors import ConfigError, InvalidStateError, QueryError, TowerbenchError
 from towerbench.problem import DEFAULT_MAX_SWEEP, PlanningProblem
-from towerbench.queries import SPLITS, Query, load_queries, load_query_file, split_queries
+from towerbench.queries.model import EPISODE_POOLS, Query, episode_pool, load_queries, load_query_file
 from towerbench.types import FloatArray
 from towerbench.world import World
 
@@ -63,14 +63,14 @@ def resolve_queries(region: int, queries: str | os.PathLike[str] | Sequence[int 
 
     Args:
         region: Region id (the frozen set's).
-        queries: ``None``/``"all"``, ``"train"``, ``"test"`` (:func:`towerbench.queries.split_queries`), a
+        queries: ``None``/``"all"``, ``"train"``, ``"test"`` (:func:`towerbench.queries.model.episode_pool`), a
             path to a query file, a sequence of indices into the frozen set, or a sequence of :class:`Query`.
 
     Raises:
         QueryError: An index out of range or an empty pool.
     """
-    if queries is None or (isinstance(queries, str) and queries in SPLITS):
-        pool = split_queries(load_queries(region), "all" if queries is None else str(queries))
+    if queries is None or (isinstance(queries, str) and queries in EPISODE_POOLS):
+        pool = episode_pool(load_queries(region), "all" if queries is None else str(queries))
     elif isinstance(queries, (str, os.PathLike)):
         pool = load_query_file(Path(queries))
     else:

@@ -63,7 +63,6 @@ class AStarGrid(Planner):
         progress: ProgressCallback | None,
     ) -> PlanResult:
         budget = deadline.budget
-        checks0 = (problem.n_config_checks, problem.n_motion_checks)
         h_res = float(self.params["resolution"])
         radius = (
             h_res * math.sqrt(3.0) if self.params["connect_radius"] is None else float(self.params["connect_radius"])
@@ -173,8 +172,6 @@ class AStarGrid(Planner):
             iterations=expansions,
             tree_sizes=[int(closed.sum())],
             extra={
-                "collision_checks": problem.n_config_checks - checks0[0],
-                "motion_checks": problem.n_motion_checks - checks0[1],
                 "grid_shape": tuple(int(s) for s in shape),
                 "resolution": h_res,
             },

@@ -28,7 +28,7 @@ from towerbench.planners.common.rrt_star_connect_core import (
 from towerbench.planners.common.tree import Tree
 
 from towerbench.planner import Deadline, Param, Planner, PlanResult, Status
-from towerbench.problem_api import ProblemAPI
+from towerbench.problem_api import SPACES, ProblemAPI
 from towerbench.types import ProgressCallback
 
 
@@ -36,7 +36,7 @@ class InformedRRTStar(Planner):
     """Informed RRT* (single tree, path-length objective)."""
 
     name: ClassVar[str] = "informed_rrt_star"
-    spaces: ClassVar[tuple[str, ...]] = ("task", "joint", "task_free")
+    spaces: ClassVar[tuple[str, ...]] = SPACES
     defaults: ClassVar[dict[str, Any]] = {
         # single tree: needs more iterations than the bidirectional planners for a first solution
         "iter_max": 1000,
@@ -66,7 +66,6 @@ class InformedRRTStar(Planner):
     ) -> PlanResult:
         p = self.params
         budget = deadline.budget
-        checks0 = (problem.n_config_checks, problem.n_motion_checks)
         start = np.asarray(problem.start, dtype=float)
         goal = np.asarray(problem.goal, dtype=float)
         lower = np.asarray(problem.lower, dtype=float)
@@ -134,8 +133,6 @@ class InformedRRTStar(Planner):
             extra={
                 "trees": [(tree.nodes.copy(), tree.parents.copy())],
                 "ellipsoid": ellipsoid,
-                "collision_checks": problem.n_config_checks - checks0[0],
-                "motion_checks": problem.n_motion_checks - checks0[1],
                 "rewires": ops.rewires,
                 "step_size": step,
             },

@@ -71,7 +71,13 @@ def load_model(path: str | Path | None = None) -> SamplerModel:
 
 
 class LearnedSamplerRRTConnect(RRTStarConnect):
-    """RRT* Connect with λ·(learned waypoint density) + (1 − λ)·uniform sampling."""
+    """RRT* Connect with λ·(learned waypoint density) + (1 − λ)·uniform sampling.
+
+    Its own parameters are ``lam``, ``model``, ``region`` and ``max_redraws``; all others are
+    ``rrt_star_connect``'s, at its defaults, so a comparison with it isolates the sampler (the BAS,
+    objective and informed parameters are unused: those switches are off). ``goal_bias`` applies before
+    the learned/uniform mix.
+    """
 
     name: ClassVar[str] = "learned"
     #: Task space only: the fitted density lives in a frame of tool-tip positions (not ``task_free``'s tilt).

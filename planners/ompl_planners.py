@@ -30,7 +30,7 @@ from towerbench.planners.common.ompl_bridge import (
 from towerbench.planners.common.rrt_star_connect_core import auto_step
 
 from towerbench.planner import Deadline, Param, Planner, PlanResult, Status
-from towerbench.problem_api import ProblemAPI
+from towerbench.problem_api import SPACES, ProblemAPI
 from towerbench.types import FloatArray, ProgressCallback
 
 __all__ = ["OMPL_PLANNERS", "OMPLPlanner", "seed_ompl", "set_ompl_log_level"]
@@ -62,8 +62,8 @@ class OMPLPlanner(Planner):
     parameters a ``None`` value leaves OMPL's default untouched.
     """
 
-    #: Every tier: the bridge builds a real-vector space of the problem's dimension and bounds.
-    spaces: ClassVar[tuple[str, ...]] = ("task", "joint", "task_free")
+    #: Every planning space: the bridge builds a real-vector space of the problem's dimension and bounds.
+    spaces: ClassVar[tuple[str, ...]] = SPACES
     #: Name of the class in ``ompl.geometric``.
     ompl_class: ClassVar[str] = ""
     #: OMPL's RNG is seeded once per process (the wheel ignores later seeds): one fresh process per trial.
@@ -100,7 +100,6 @@ class OMPLPlanner(Planner):
         seed = int(rng.integers(1, 2**31 - 1))
         seeded = seed_ompl(seed)
         dim = int(problem.dim)
-        checks0, motions0 = problem.n_config_checks, problem.n_motion_checks
         setup = setup_problem(problem, budget.stop_at_first)
         pdef, guard = setup.pdef, setup.guard
 
@@ -127,8 +126,6 @@ class OMPLPlanner(Planner):
             "ompl_status": ompl_status.asString(),
             "ompl_seed": seed,
             "ompl_seeded": seeded,
-            "collision_checks": problem.n_config_checks - checks0,
-            "motion_checks": problem.n_motion_checks - motions0,
             "longest_valid_segment": float(setup.space.getLongestValidSegmentLength()),
             "ptc_evaluations": monitor.evaluations,
         }
@@ -350,7 +347,11 @@ class AORRTC(OMPLPlanner):
 
 
 class PRM(OMPLPlanner):
-    """OMPL PRM. Params: ``max_nearest_neighbors``. Ignores ``max_iterations``; not reproducible."""
+    """OMPL PRM. Params: ``max_nearest_neighbors`` (roadmap neighbours tried per new milestone).
+
+    Ignores ``max_iterations`` (OMPL checks termination from a second thread), so it is not
+    bit-reproducible.
+    """
 
     name = "ompl_prm"
     ompl_class = "PRM"
@@ -361,7 +362,10 @@ class PRM(OMPLPlanner):
 
 
 class PRMstar(OMPLPlanner):
-    """OMPL PRM* (k* connection strategy, no tunable parameter). Ignores ``max_iterations``."""
+    """OMPL PRM* (OMPL's k* connection strategy: no parameter to tune).
+
+    Ignores ``max_iterations`` (termination is checked from a second thread, as in :class:`PRM`).
+    """
 
     name = "ompl_prm_star"
     ompl_class = "PRMstar"

@@ -110,3 +110,92 @@ def test_export_rejects_a_mistyped_value(capsys: pytest.CaptureFixture[str]) -> 
     assert main(["export", "region=2", "out=x", "margin=wide"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "margin='wide'" in err and "float" in err
+
+
+def test_format_command_reads_back_through_parse_overrides() -> None:
+    from towerbench.args import format_command, parse_overrides
+
+    allowed = {"steps": 10, "seeds": [0], "names": ["a"], "out": None, "flag": False, "t": 0.5}
+    values = {"steps": 7, "seeds": [0, 1, 2], "names": ["ppo", "sac"], "out": "x/y", "flag": True, "t": 0.25}
+    line = format_command("demo", values)
+    assert line == "towerbench demo steps=7 seeds=[0,1,2] names=[ppo,sac] out=x/y flag=true t=0.25"
+    assert parse_overrides(line.split()[2:], allowed) == values
+    assert format_command("demo", {**allowed, "steps": 3}, allowed) == "towerbench demo steps=3"
+
+
+# --------------------------------------------------------------------------- one style for every command
+def test_every_command_is_in_the_usage_and_answers_help_in_one_format(capsys: pytest.CaptureFixture[str]) -> None:
+    from towerbench.cli import COMMANDS, USAGE, command_keys
+
+    listed = [line.split()[0] for line in USAGE.splitlines() if line.startswith("  ")]
+    assert sorted(listed) == sorted(COMMANDS)
+    for cmd in ("rl-baselines", "env-speed", "tune", "export"):
+        assert main([cmd, "--help"]) == 0
+        out = capsys.readouterr().out
+        assert out.startswith(f"usage: towerbench {cmd} [key=value ...]\n\nkeys (YAML values"), out
+        keys = command_keys(cmd)
+        assert keys is not None and all(f"\n  {k} " in out for k in keys), (cmd, out)
+    assert "default [0,1,2]" in (main(["rl-baselines", "-h"]), capsys.readouterr().out)[1]  # as it is typed
+
+
+def test_no_argparse_in_the_package() -> None:
+    """Sub-commands read ``key=value`` through towerbench.args; no module parses ``--flags`` of its own."""
+    import towerbench
+
+    root = Path(towerbench.__file__).parent
+    assert [str(p.relative_to(root)) for p in root.rglob("*.py") if "import argparse" in p.read_text()] == []
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["rl-baselines", "seeds=[a]"], "seeds must be a non-empty list of integers"),
+        (["rl-baselines", "baselines=[ppo,dqn]"], "choose from ['ppo', 'sac', 'sac_her']"),
+        (["rl-baselines", "steps=0"], "steps must be >= 1"),
+        (["rl-baselines", "--steps", "10"], "expected key=value"),
+        (["env-speed", "vector=[0]"], "vector must be a list of worker counts >= 1"),
+        (["env-speed", "steps=abc"], "steps must be an int"),
+        (["tune", "regions=[a]"], "regions must be a non-empty list of region ids"),
+        (["tune", "seeds=0"], "seeds must be an integer >= 1"),
+    ],
+)
+def test_new_commands_reject_bad_values_in_one_line(
+    args: list[str], needle: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("towerbench: error:") and needle in err and err.count("\n") == 1, err
+
+
+def test_rl_baselines_report_only_quotes_its_own_command(tmp_path: Path) -> None:
+    out = tmp_path / "report"
+    assert main(["rl-baselines", "report_only=true", f"runs={tmp_path / 'runs'}", f"out={out}", "steps=500"]) == 0
+    text = (out / "README.md").read_text()
+    assert f"Regenerate: `towerbench rl-baselines steps=500 seeds=[0,1,2] eval_freq=1000 out={out}`" in text
+    assert "| ppo | — | 0 (not run) |" in text
+
+
+def test_env_speed_prints_steps_per_second() -> None:
+    import io
+
+    from towerbench.training.env_speed import env_speed_main
+
+    buf = io.StringIO()
+    assert env_speed_main(["steps=30", "repeats=1", "region=1"], out=buf) == 0
+    text = buf.getvalue()
+    assert text.startswith("random actions, 30 steps x 1 alternating repeats, one process:\n")
+    rate = float(text.split("TowerArm-v0")[1].split("median")[1].split("steps/s")[0])
+    assert rate > 0
+
+
+def test_completion_offers_each_commands_keys(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    for line, expected in [
+        ("towerbench env-speed ", {"steps=", "repeats=", "region=", "vector=", "exact=", "profile="}),
+        ("towerbench rl-baselines se", {"seeds="}),
+        ("towerbench en", {"env-speed"}),
+    ]:
+        monkeypatch.setenv("COMP_LINE", line)
+        assert main(["-sc", "query=bash"]) == 0
+        assert set(capsys.readouterr().out.split()) == expected, line

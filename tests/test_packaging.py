@@ -28,9 +28,10 @@ import importlib.metadata as md, json, sys
 from pathlib import Path
 import towerbench
 from hydra import compose, initialize_config_module
-from towerbench.bench import app, site
-from towerbench.bench.config import register_configs, validate
-from towerbench.queries import load_queries
+from towerbench.experiment import app
+from towerbench.report import site
+from towerbench.experiment.config import register_configs, validate
+from towerbench.queries.model import load_queries
 
 register_configs()
 with initialize_config_module(app.CONFIG_MODULE, version_base=app.VERSION_BASE):
@@ -70,7 +71,7 @@ def test_sdist_has_license_and_citation(dists: tuple[Path, Path]) -> None:
     with tarfile.open(sdist) as tar:
         names = {n.split("/", 1)[1] for n in tar.getnames() if "/" in n}
     assert {"LICENSE", "CITATION.cff", "pyproject.toml", "README.md"} <= names
-    assert "towerbench/bench/site_assets/site.js" in names
+    assert "towerbench/report/site_assets/site.js" in names
 
 
 def test_wheel_metadata(dists: tuple[Path, Path]) -> None:
@@ -80,7 +81,7 @@ def test_wheel_metadata(dists: tuple[Path, Path]) -> None:
         meta_name = next(n for n in names if n.endswith(".dist-info/METADATA"))
         meta = email.message_from_bytes(zf.read(meta_name))
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
-    assert {"towerbench/bench/site_assets/site.js", "towerbench/bench/site_assets/site.css"} <= names
+    assert {"towerbench/report/site_assets/site.js", "towerbench/report/site_assets/site.css"} <= names
     assert "towerbench/conf/run.yaml" in names and "towerbench/assets/queries/region2.json" in names
     assert meta["License-Expression"] == "MIT"
     assert meta["Author"] and meta["Keywords"] and "benchmark" in meta["Keywords"]
@@ -99,7 +100,7 @@ def test_wheel_installs_and_runs_outside_the_checkout(dists: tuple[Path, Path], 
     probe = json.loads(_run([sys.executable, "-c", PROBE], elsewhere, env).strip().splitlines()[-1])
     assert Path(probe["file"]).resolve().is_relative_to(target.resolve()), probe
     assert Path(probe["dist"]).resolve() == target.resolve(), probe  # entry points from the wheel's dist-info
-    from towerbench.queries import load_queries
+    from towerbench.queries.model import load_queries
 
     assert (probe["queries"], probe["planner"], probe["region"]) == (len(load_queries(2)), "bbirrt", 2)
     assert probe["site_js"] > 1000 and "bbirrt" in probe["entry_points"]
@@ -108,5 +109,5 @@ def test_wheel_installs_and_runs_outside_the_checkout(dists: tuple[Path, Path], 
     _run([sys.executable, "-m", "towerbench.cli", "run", *args, f"hydra.run.dir={out}"], elsewhere, env)
     records = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines() if line.strip()]
     assert [(r["planner"], r["region"], r["query"]) for r in records] == [("bbirrt", 2, 0)]
-    assert records[0]["success"], records[0]["status"]
+    assert records[0]["executable"], records[0]["status"]
     assert sorted(p.name for p in elsewhere.iterdir()) == []  # nothing written into the working directory

@@ -12,7 +12,7 @@ from towerbench import robot as rb
 from towerbench.errors import AssetError, ConfigError, InvalidStateError, QueryError
 from towerbench.problem import PlanningProblem, make_problem
 from towerbench.problem_api import ProblemAPI
-from towerbench.queries import Query, load_queries, query_file
+from towerbench.queries.model import Query, load_queries, query_file
 from towerbench.robot.fk_compiled import MDH_ROWS, manipulability_compiled
 from towerbench.robot.sweep import ARM_CAPSULES, edge_sweeps, sample_geometry_into, segment_sweep
 from towerbench.world import World
@@ -75,9 +75,9 @@ def test_problem_api_both_spaces(world2: World, space: str) -> None:
     assert prob.is_motion_valid(prob.start, prob.start)
     assert prob.clearance(prob.start) >= world2.margin
     # counters move
-    before = prob.n_config_checks, prob.n_motion_checks
+    before = prob.n_collision_checks, prob.n_motion_checks
     prob.is_motion_valid(prob.start, prob.goal)
-    assert prob.n_motion_checks == before[1] + 1 and prob.n_config_checks > before[0]
+    assert prob.n_motion_checks == before[1] + 1 and prob.n_collision_checks > before[0]
 
 
 def test_motion_steps_never_exceed_sweep(world2: World) -> None:
@@ -108,13 +108,15 @@ def test_invalid_start_raises_typed(world2: World) -> None:
     with pytest.raises(InvalidStateError) as err:
         make_problem(2, bad, "task", world=world2)
     assert err.value.which == "start" and err.value.status == "invalid_start"
-    far = Query(0, "far", q.tool_rotation, q.branch, q.start_position, q.goal_position + 5.0,
-                q.start_joints, np.full(6, np.nan))
+    far = Query(
+        0, "far", q.tool_rotation, q.branch, q.start_position, q.goal_position + 5.0, q.start_joints, np.full(6, np.nan)
+    )
     with pytest.raises(InvalidStateError, match="goal"):
         make_problem(2, far, "task", world=world2)
     q_beyond = np.asarray(rb.JOINT_UPPER) + 0.1  # consistent with its position, but past the limits
-    beyond = Query(0, "lim", q.tool_rotation, q.branch, world2.ee_position(q_beyond), q.goal_position,
-                   q_beyond, q.goal_joints)
+    beyond = Query(
+        0, "lim", q.tool_rotation, q.branch, world2.ee_position(q_beyond), q.goal_position, q_beyond, q.goal_joints
+    )
     with pytest.raises(InvalidStateError, match="joint_limits"):
         make_problem(2, beyond, "joint", world=world2)
 
@@ -212,9 +214,9 @@ def test_single_state_paths_equal_the_batch(world2: World, space: str) -> None:
     xs += [prob.lower - 0.2 * span + 1.4 * span * rng.random(prob.dim) for _ in range(50)]  # partly outside
     xs = np.array(xs)
     assert np.array_equal(prob.is_valid_batch(xs), [prob.is_valid(x) for x in xs])
-    n0 = prob.n_config_checks
+    n0 = prob.n_collision_checks
     prob.is_valid(xs[0])
-    assert prob.n_config_checks == n0 + 1
+    assert prob.n_collision_checks == n0 + 1
     # a motion with an end outside the bounds is invalid on either path
     assert not prob.is_motion_valid(prob.start, prob.upper + 0.1 * span)
     assert not prob.is_motion_valid(bad, prob.start)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from towerbench.bench import stats
+from towerbench import stats
 
 
 def test_holm_on_a_textbook_p_vector() -> None:
@@ -93,3 +93,23 @@ def test_stratified_bootstrap_draws_trials_within_unequal_queries() -> None:
     # the pooled mean over drawn trials: all-"a" resamples give 100, all-"b" ones at most 2
     lo, hi = stats.stratified_bootstrap_ci(values, np.random.default_rng(1), 3000, level=0.99)
     assert lo <= 2.0 and hi == 100.0
+
+
+def test_median_of_medians_goes_per_query_first() -> None:
+    # per-query medians 2, 10.5 and 7 (NaN and None dropped, the empty query left out): their median is 7,
+    # where the median of the pooled trials would be 7.5
+    values = {"a": [1.0, 2.0, 30.0], "b": [10.0, 11.0], "c": [7.0, math.nan], "d": [None]}
+    assert stats.median_of_medians(values) == 7.0
+    assert stats.median([1.0, 2.0, 30.0, 10.0, 11.0, 7.0]) == 8.5
+    assert stats.median_of_medians({"a": [1.0], "b": [4.0]}) == 2.5  # two queries: the mean of the two
+    assert math.isnan(stats.median_of_medians({"a": [], "b": [None]}))
+
+
+def test_best_by_reads_an_anytime_curve_at_a_budget() -> None:
+    curve = [[0.1, 5.0], [0.4, 3.0], [0.9, 2.5]]
+    assert math.isnan(stats.best_by(curve, 0.05))  # nothing yet
+    assert stats.best_by(curve, 0.1) == 5.0  # at the budget counts
+    assert stats.best_by(curve, 0.5) == 3.0 and stats.best_by(curve, 10.0) == 2.5
+    assert stats.best_by(curve, 0.4 - 1e-12, tol=1e-9) == 3.0  # within the tolerance
+    assert stats.best_by([[0.1, math.inf], [0.2, 4.0]], 1.0) == 4.0  # a non-finite cost is no solution
+    assert math.isnan(stats.best_by([[0.1, math.inf]], 1.0)) and math.isnan(stats.best_by([], 1.0))

@@ -10,10 +10,9 @@ __version__ = "0.1.0"
 
 
 def _register_envs() -> None:
-    try:
-        from towerbench.envs.registration import register_envs
-    except ImportError:  # gymnasium missing or envs not built: the core still works
-        return
+    # lazy string entry points (Gymnasium's way): registering imports neither the envs nor PyBullet
+    from towerbench.envs.registration import register_envs
+
     register_envs()
 
 

@@ -66,6 +66,19 @@ def _type_name(default: Any) -> str:
     return "str" if isinstance(default, str) else "any"
 
 
+def _format_value(value: Any) -> str:
+    """``value`` as :func:`parse_overrides` reads it back (YAML flow style: ``null``, ``true``, ``[0,1]``)."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(_format_value(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return "{" + ",".join(f"{k}:{_format_value(v)}" for k, v in value.items()) + "}"
+    return str(value)
+
+
 def format_usage(command: str | None, allowed: Mapping[str, Any]) -> str:
     """The usage text of a command taking the keys of ``allowed`` (with their defaults and types).
 
@@ -85,11 +98,30 @@ def format_usage(command: str | None, allowed: Mapping[str, Any]) -> str:
             if default is REQUIRED:
                 lines.append(f"  {key:<{width}}  required")
             else:
-                shown = "null" if default is None else repr(default)
+                shown = _format_value(default)  # as it is typed: null, true, [1,2]
                 lines.append(f"  {key:<{width}}  {_type_name(default):<7} default {shown}")
     else:
         lines.append("takes no arguments")
     return "\n".join(lines) + "\n"
+
+
+def format_command(command: str, values: Mapping[str, Any], defaults: Mapping[str, Any] | None = None) -> str:
+    """The ``towerbench <command> key=value ...`` line that reproduces ``values`` (for "Regenerate:" notes).
+
+    Args:
+        command: The sub-command.
+        values: Keys and values, in the order to show them.
+        defaults: Leave out the keys whose value equals their default here (``None``: show every key).
+
+    Returns:
+        One line; :func:`parse_overrides` reads its arguments back to ``values``.
+    """
+    shown = [
+        f"{key}={_format_value(value)}"
+        for key, value in values.items()
+        if defaults is None or key not in defaults or defaults[key] != value
+    ]
+    return " ".join(["towerbench", command, *shown])
 
 
 def _check_type(key: str, value: Any, default: Any, nullable: bool) -> Any:

@@ -38,6 +38,8 @@ commands:
   gen-queries   region=<N> [space=task|joint|task_free] [variant=<v>] [n=<per split>]: screened query sets (maintainers)
   tune          [seeds=3] [params=<name>]: re-choose the measured defaults on the tuning split -> docs/planners.md
   train         algo=<sac|td3|ppo> region=<N> [out=<DIR>]: SB3 training on TowerArm-v0 (needs the [rl] extra)
+  rl-baselines  [steps=10000] [seeds=[0,1,2]] [baselines=[ppo,sac]]: PPO, SAC, SAC+HER over seeds -> leaderboard/rl
+  env-speed     [steps=2000] [vector=[1,2]] [profile=<steps>]: random-action steps/s of TowerArm-v0 beside PandaReach-v3
   train-sampler out=<file.npz> [seed=..]: refit the learned sampler on the training queries (CPU, minutes)
   eval-sampler  [seeds=10]: learned vs uniform sampling on held-out queries -> leaderboard/learned_sampler.md
   perf          [n=..]: collision-check cost and agreement, fast vs exact; planners side by side
@@ -74,7 +76,7 @@ def _cmd_show(args: Sequence[str]) -> int:
 
 
 def _cmd_gen_queries(args: Sequence[str]) -> int:
-    from towerbench.query_gen import generate_and_save
+    from towerbench.queries.generator import generate_and_save
 
     o = parse_overrides(args, GEN_QUERIES_ARGS, command="gen-queries")
     paths = generate_and_save(
@@ -93,13 +95,13 @@ def _cmd_planners(args: Sequence[str]) -> int:
 
 
 def _cmd_run(args: Sequence[str]) -> int:
-    from towerbench.bench.app import run_app
+    from towerbench.experiment.app import run_app
 
     return run_app(list(args))
 
 
 def _cmd_leaderboard(args: Sequence[str]) -> int:
-    from towerbench.bench.leaderboard import leaderboard_main
+    from towerbench.report.leaderboard import leaderboard_main
 
     return leaderboard_main(list(args))
 
@@ -124,10 +126,12 @@ COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "leaderboard": _cmd_leaderboard,
     "gen-queries": _cmd_gen_queries,
     "planners": _cmd_planners,
-    "tune": _cmd_optional("towerbench.bench.tuning", "tune_main"),
+    "tune": _cmd_optional("towerbench.studies.tuning", "tune_main"),
     "train": _cmd_optional("towerbench.training.sb3", "train_main"),
-    "perf": _cmd_optional("towerbench.bench.perf", "perf_main"),
-    "first-solution": _cmd_optional("towerbench.bench.first_solution", "first_solution_main"),
+    "rl-baselines": _cmd_optional("towerbench.training.baselines", "baselines_main"),
+    "env-speed": _cmd_optional("towerbench.training.env_speed", "env_speed_main"),
+    "perf": _cmd_optional("towerbench.studies.perf", "perf_main"),
+    "first-solution": _cmd_optional("towerbench.studies.first_solution", "first_solution_main"),
     "train-sampler": _cmd_optional("towerbench.training.sampler", "train_sampler_main"),
     "eval-sampler": _cmd_optional("towerbench.training.sampler", "evaluate_main"),
     "register": _cmd_optional("towerbench.twin.cli", "register_main"),
@@ -150,6 +154,28 @@ def _config_file_help(cmd: str, name: str) -> str:
 
     text = (conf_dir() / name).read_text(encoding="utf-8")
     return f"usage: towerbench {cmd} [key=value ...]   (Hydra overrides of conf/{name})\n\n{text}"
+
+
+def command_keys(cmd: str) -> dict[str, object] | None:
+    """The keys (and defaults) of sub-command ``cmd``, asked of the command itself; ``None`` if unknown.
+
+    A command that reads its arguments with :func:`~towerbench.args.parse_overrides` raises
+    :class:`~towerbench.args.HelpRequested` for ``--help`` before it does anything; one that prints its own
+    help (or whose optional part is missing) has no keys here.
+    """
+    import contextlib
+    import io
+
+    if cmd not in COMMANDS or cmd in ("run", "train"):  # Hydra apps: Hydra knows their keys
+        return None
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            COMMANDS[cmd](["--help"])
+    except HelpRequested as req:
+        return req.allowed
+    except (TowerbenchError, ImportError, OSError):
+        pass
+    return None
 
 
 def print_help(cmd: str) -> int:
@@ -181,7 +207,7 @@ def _complete(argv: Sequence[str]) -> int:
     ``towerbench run ...`` lines are answered by Hydra (groups, options and keys of the run config);
     the first word by the command names; other commands by their keys where known.
     """
-    from towerbench.bench.app import run_app
+    from towerbench.experiment.app import run_app
 
     if len(argv) < 2 or not argv[1].startswith("query="):
         return run_app(list(argv))  # install/uninstall: Hydra prints the script for this program
@@ -194,7 +220,7 @@ def _complete(argv: Sequence[str]) -> int:
         return 0
     if words[1] == "run":
         return run_app(list(argv))
-    keys = {"export": EXPORT_ARGS, "show": SHOW_ARGS, "gen-queries": GEN_QUERIES_ARGS}.get(words[1], {})
+    keys = command_keys(words[1]) or {}
     print(" ".join(f"{k}=" for k in keys if f"{k}=".startswith(current)))
     return 0
 

@@ -12,7 +12,7 @@ planners see; all values SI (metres, radians), poses as 4×4 row-major matrices 
 * ``collision_margin`` (arm–tower), ``self_collision_margin``, ``self_collision_pairs``, ``max_sweep``
   (largest arm-point step between checked configurations);
 * ``tool``: tool length along the flange z axis; the end effector is the tool tip;
-* ``queries``: the query set (format of :mod:`towerbench.queries`).
+* ``queries``: the query set (format of :mod:`towerbench.queries.model`).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import numpy as np
 from towerbench import __version__
 from towerbench import robot as rb
 from towerbench.problem import DEFAULT_MAX_SWEEP
-from towerbench.queries import Query, load_queries
+from towerbench.queries.model import Query, load_queries
 from towerbench.world import World
 
 SCENE_FORMAT = "towerbench-scene/1"
@@ -57,9 +57,7 @@ def scene_dict(world: World, queries: list[Query]) -> dict[str, Any]:
     }
 
 
-def export_region(
-    region: int | str, out: str | Path, margin: float = 0.005, climb: float | None = None
-) -> Path:
+def export_region(region: int | str, out: str | Path, margin: float = 0.005, climb: float | None = None) -> Path:
     """Write ``tower.urdf``, ``robot.urdf`` and ``scene.json`` of ``region`` into ``out``.
 
     Returns:
@@ -79,7 +77,7 @@ def export_region(
 
 def load_scene(path: str | Path) -> tuple[World, list[Query]]:
     """Rebuild a :class:`World` from an exported ``scene.json`` (loads the exported URDFs)."""
-    from towerbench.queries import parse_query_set
+    from towerbench.queries.model import parse_query_set
 
     path = Path(path)
     doc = json.loads(path.read_text())

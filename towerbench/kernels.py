@@ -92,7 +92,7 @@ def warm_up() -> float:
     t, coarse, _ = edge.coarse(a, b, 0.0025)
     edge.refine(a, b, t, coarse, 0.0025)
     edge.joints(a, b, 0.0025)
-    # the task_free tier's edges (5-D states: position and the tilt of the tool axis times its lever)
+    # the task_free space's edges (5-D states: position and the tilt of the tool axis times its lever)
     free = TaskFreeEdge(tcp[:3, :3], np.eye(4), branch, joint_sweep_radii())
     a5, b5 = np.r_[a, 0.0, 0.0], np.r_[b, 0.01, -0.01]
     free.ik(a5)

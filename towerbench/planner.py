@@ -60,18 +60,17 @@ class Budget:
     stop_at_first: bool = False
 
     def __post_init__(self) -> None:
+        # the budget rules, in one place: the run config's validate() builds a Budget and shows these messages
         t = self.time_limit
-        if isinstance(t, (bool, np.bool_)) or not isinstance(t, (int, float, np.integer, np.floating)):
-            raise ConfigError(f"time_limit must be a number of seconds, got {t!r}")
-        if not (t > 0):  # also rejects NaN
-            raise ConfigError(f"time_limit must be > 0 seconds, got {t!r}")
+        if isinstance(t, (bool, np.bool_)) or not isinstance(t, (int, float, np.integer, np.floating)) or not t > 0:
+            raise ConfigError(f"time_limit must be > 0 seconds (a number), got {t!r}")  # `not t > 0`: NaN too
         n = self.max_iterations
         if n is not None and (isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n <= 0):
-            raise ConfigError(f"max_iterations must be a positive integer or None, got {n!r}")
+            raise ConfigError(f"max_iterations must be a positive integer or null, got {n!r}")
         if not isinstance(self.stop_at_first, (bool, np.bool_)):
-            raise ConfigError(f"stop_at_first must be a boolean, got {self.stop_at_first!r}")
+            raise ConfigError(f"stop_at_first must be true or false, got {self.stop_at_first!r}")
         if math.isinf(t) and n is None and not self.stop_at_first:
-            raise ConfigError("an unbounded budget: give a time limit, an iteration cap or stop_at_first")
+            raise ConfigError("an unbounded budget: give a finite time_limit, max_iterations or stop_at_first=true")
         # normalized, so equal budgets compare (and hash) equal whatever numeric types built them
         object.__setattr__(self, "time_limit", float(t))
         object.__setattr__(self, "max_iterations", None if n is None else int(n))
@@ -166,7 +165,9 @@ class Deadline:
 class PlanResult:
     """What every planner returns. Paths are in the planning space (``path``) and joint space.
 
-    ``success`` is only ever True for an exact path that passed the dense re-check.
+    ``success`` is only ever True for an exact path that passed the dense re-check. The check counts are
+    set by :meth:`Planner.solve` over the whole call (start/goal checks, search and dense re-check), so a
+    planner never counts them itself.
     """
 
     success: bool
@@ -179,6 +180,9 @@ class PlanResult:
     progress: list[tuple[float, float]] = field(default_factory=list)  # (time_s, best cost)
     cost: float | None = None  # cost in the planner's own metric (planning space)
     extra: dict[str, Any] = field(default_factory=dict)  # planner-specific diagnostics (trees, probes…)
+    collision_checks: int = 0  # the problem's n_collision_checks made during the call
+    motion_checks: int = 0  # its n_motion_checks
+    disagreements: int = 0  # its n_disagreements (fast-vs-exact checker; 0 where the problem does not count)
 
     def summary(self) -> dict[str, Any]:
         """JSON-friendly dict (without bulky ``extra``)."""
@@ -338,11 +342,40 @@ def validate_params(cls: type[Planner], params: dict[str, Any]) -> dict[str, Any
     return resolved
 
 
+def check_space(cls: type[Planner], space: str) -> None:
+    """The one rule of which spaces a planner plans in (checked by the run config and by :meth:`Planner.solve`).
+
+    Raises:
+        ConfigError: ``space`` is not in ``cls.spaces``.
+    """
+    if space not in cls.spaces:
+        name = getattr(cls, "name", cls.__name__)
+        raise ConfigError(f"planner {name!r} does not support space {space!r} (it supports {list(cls.spaces)})")
+
+
+#: The problem's counters that :meth:`Planner.solve` differences (``n_disagreements`` is optional).
+_COUNTERS = ("n_collision_checks", "n_motion_checks", "n_disagreements")
+
+
+def problem_checks(problem: ProblemAPI) -> tuple[int, int, int]:
+    """The problem's check counters ``(collision, motion, disagreements)``; 0 for one a problem does not keep."""
+    collision, motion, disagree = (int(getattr(problem, n, 0) or 0) for n in _COUNTERS)
+    return collision, motion, disagree
+
+
+def _counted(result: PlanResult, problem: ProblemAPI, before: tuple[int, int, int]) -> PlanResult:
+    """``result`` with the checks made since ``before`` (a :func:`problem_checks` reading)."""
+    result.collision_checks, result.motion_checks, result.disagreements = (
+        n - n0 for n, n0 in zip(problem_checks(problem), before, strict=True)
+    )
+    return result
+
+
 class Planner:
     """Base class of planner plugins.
 
-    Subclasses implement :meth:`_solve`; :meth:`solve` handles start/goal validation (typed status
-    without searching), timing, and the dense re-check of the returned path.
+    Subclasses implement :meth:`_solve`; :meth:`solve` handles the space check, start/goal validation (typed
+    status without searching), timing, check counting and the dense re-check of the returned path.
 
     Args:
         **params: Planner parameters (from the Hydra ``planner/<name>.yaml``); unknown keys raise.
@@ -378,20 +411,21 @@ class Planner:
             progress: Called with ``(elapsed_s, best_cost)`` whenever the best cost improves.
 
         Returns:
-            A :class:`PlanResult`; ``success`` implies the path passed ``problem.dense_check``.
+            A :class:`PlanResult`; ``success`` implies the path passed ``problem.dense_check``; its check
+            counts cover the whole call.
         """
-        if problem.space not in self.spaces:
-            raise ConfigError(f"planner {self.name!r} does not support space {problem.space!r}")
+        check_space(type(self), problem.space)
         gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        checks0 = problem_checks(problem)
         deadline = budget.deadline()
         for which, x in (("start", problem.start), ("goal", problem.goal)):
             if not problem.is_valid(x):
                 status = Status.INVALID_START if which == "start" else Status.INVALID_GOAL
-                return PlanResult(False, status, time_s=deadline.elapsed())
+                return _counted(PlanResult(False, status, time_s=deadline.elapsed()), problem, checks0)
         try:
             result = self._solve(problem, deadline, gen, progress)
         except InvalidStateError as err:
-            return PlanResult(False, Status(err.status), time_s=deadline.elapsed())
+            return _counted(PlanResult(False, Status(err.status), time_s=deadline.elapsed()), problem, checks0)
         result.time_s = deadline.elapsed()
         if result.status is Status.EXACT and result.path is not None:
             ok, _ = problem.dense_check(np.asarray(result.path, dtype=float))
@@ -402,7 +436,7 @@ class Planner:
                 result.success = True
         else:
             result.success = False
-        return result
+        return _counted(result, problem, checks0)
 
     def _solve(
         self,

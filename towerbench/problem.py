@@ -30,7 +30,8 @@ import numpy as np
 from towerbench import robot as rb
 from towerbench.collision.order import bisection_order
 from towerbench.errors import ConfigError, InvalidStateError, QueryError
-from towerbench.queries import Query, get_query
+from towerbench.problem_api import SPACES
+from towerbench.queries.model import Query, get_query
 from towerbench.robot.fk_compiled import manipulability_compiled
 from towerbench.robot.ik_compiled import (
     TaskEdge,
@@ -42,14 +43,13 @@ from towerbench.robot.task_free_compiled import CONE_HALF_ANGLE, TILT_LENGTH, Ta
 from towerbench.types import BoolArray, FloatArray, State
 from towerbench.world import World
 
-SPACES = ("task", "joint", "task_free")
 COLLISION_BACKENDS = ("fast", "exact")
 #: Longest distance any arm point may move between two checked configurations (m).
 DEFAULT_MAX_SWEEP = 0.0025
 #: How far (m) a query's joint vector may put the tool from the query's position (frozen sets: < 1e-9 m).
 JOINT_POSITION_TOL = 1e-3
 #: Default execution threshold: a dense configuration below this fraction of ``C_MAX`` is singular (the
-#: threshold of the simulated execution, :data:`towerbench.twin.execution.SINGULAR_FRACTION`).
+#: threshold of the simulated execution, :data:`towerbench.execution.SINGULAR_FRACTION`).
 MANIPULABILITY_THRESHOLD = 0.05
 #: ``Executability.reason`` values, in the order they are looked for at each dense configuration.
 EXECUTION_FAILURES = ("discontinuous", "collision", "singular", "branch_flip")
@@ -58,6 +58,7 @@ __all__ = [
     "EXECUTION_FAILURES",
     "MANIPULABILITY_THRESHOLD",
     "MAX_LINK_RADIUS",
+    "SPACES",
     "Executability",
     "PlanningProblem",
     "arm_reach",
@@ -135,7 +136,7 @@ class PlanningProblem:
         self.space = space
         self.max_sweep = float(max_sweep)
         self._radii = joint_sweep_radii()
-        self.n_config_checks = 0
+        self.n_collision_checks = 0
         self.n_motion_checks = 0
         self.n_ik_failures = 0
         base_rot = world.base_pose[:3, :3]
@@ -251,7 +252,7 @@ class PlanningProblem:
         if x.shape != (self.dim,):
             return bool(self.is_valid_batch(x[None])[0])
         # the same tests and numerics as is_valid_batch on one row, without its array bookkeeping
-        self.n_config_checks += 1
+        self.n_collision_checks += 1
         if not self._in_bounds_one(x):
             return False
         q = self.to_joints_batch(x[None])[0]
@@ -261,7 +262,7 @@ class PlanningProblem:
 
     def is_valid_batch(self, xs: FloatArray) -> BoolArray:
         xs = np.atleast_2d(np.asarray(xs, float))
-        self.n_config_checks += len(xs)
+        self.n_collision_checks += len(xs)
         ok = self._in_bounds(xs) & np.isfinite(xs).all(axis=1)
         qs = self.to_joints_batch(xs)
         ok &= ~np.isnan(qs).any(axis=1)
@@ -322,14 +323,14 @@ class PlanningProblem:
         if self.collision == "fast":
             before = self._checker.n_checks
             free = self._checker.edge_free(qs)
-            self.n_config_checks += self._checker.n_checks - before
+            self.n_collision_checks += self._checker.n_checks - before
             return free
         # ends first, then bisect inward, in batches: collisions are found early on average
         order = bisection_order(len(qs))
         w = self._world
         for k in range(0, len(order), chunk):
             idx = order[k : k + chunk]
-            self.n_config_checks += len(idx)
+            self.n_collision_checks += len(idx)
             if w.in_collision_batch(qs[idx]).any():
                 return False
         return True

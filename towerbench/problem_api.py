@@ -14,6 +14,9 @@ import numpy as np
 
 from towerbench.types import BoolArray, FloatArray, State
 
+#: The planning spaces, the one definition: ``problem``, the run config and ``gen-queries`` import it.
+SPACES = ("task", "joint", "task_free")
+
 
 @runtime_checkable
 class ProblemAPI(Protocol):
@@ -30,7 +33,7 @@ class ProblemAPI(Protocol):
         goal: Goal state, shape ``(dim,)``.
         resolution: Longest step (planning-space units) that ``is_motion_valid`` takes between
             checked states; finer than the thinnest tower member.
-        n_config_checks: Counter of single-state validity checks performed so far.
+        n_collision_checks: Counter of single-state validity checks performed so far.
         n_motion_checks: Counter of motion (edge) checks performed so far.
     """
 
@@ -41,7 +44,7 @@ class ProblemAPI(Protocol):
     start: State
     goal: State
     resolution: float
-    n_config_checks: int
+    n_collision_checks: int
     n_motion_checks: int
 
     def is_valid(self, x: State) -> bool:

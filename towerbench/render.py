@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pybullet
 
-from towerbench.queries import get_query
+from towerbench.queries.model import get_query
 from towerbench.types import FloatArray
 from towerbench.world import World
 
@@ -24,7 +24,11 @@ def camera_image(
     """An RGB image (H, W, 3) uint8 of the world from an orbit camera around ``target``."""
     c = world.client
     view = c.computeViewMatrixFromYawPitchRoll(
-        cameraTargetPosition=[float(v) for v in target], distance=distance, yaw=yaw, pitch=pitch, roll=0,
+        cameraTargetPosition=[float(v) for v in target],
+        distance=distance,
+        yaw=yaw,
+        pitch=pitch,
+        roll=0,
         upAxisIndex=2,
     )
     proj = c.computeProjectionMatrixFOV(fov=50, aspect=width / height, nearVal=0.05, farVal=20.0)
@@ -41,9 +45,7 @@ def add_marker(
     return c.createMultiBody(baseMass=0, baseVisualShapeIndex=vis, basePosition=[float(v) for v in position])
 
 
-def render_region(
-    region: int | str, query: int, out: str | Path, width: int = 640, height: int = 480
-) -> Path:
+def render_region(region: int | str, query: int, out: str | Path, width: int = 640, height: int = 480) -> Path:
     """Write a PNG of ``region`` with the robot at query ``query``'s start (left) and goal (right)."""
     import matplotlib
 

@@ -45,7 +45,7 @@ class ToyProblem:
         self.goal = np.full(dim, 0.9) if goal is None else np.asarray(goal, float)
         self.boxes = np.zeros((0, 2, dim)) if boxes is None else np.asarray(boxes, float)
         self.resolution = resolution
-        self.n_config_checks = 0
+        self.n_collision_checks = 0
         self.n_motion_checks = 0
 
     @classmethod
@@ -78,12 +78,12 @@ class ToyProblem:
         return inb & ~inside.any(axis=1)
 
     def is_valid(self, x: State) -> bool:
-        self.n_config_checks += 1
+        self.n_collision_checks += 1
         return bool(self._free(np.asarray(x, float))[0])
 
     def is_valid_batch(self, xs: FloatArray) -> BoolArray:
         xs = np.atleast_2d(np.asarray(xs, float))
-        self.n_config_checks += len(xs)
+        self.n_collision_checks += len(xs)
         return self._free(xs)
 
     def _edge_points(self, a: State, b: State) -> FloatArray:
@@ -94,7 +94,7 @@ class ToyProblem:
     def is_motion_valid(self, a: State, b: State) -> bool:
         self.n_motion_checks += 1
         pts = self._edge_points(np.asarray(a, float), np.asarray(b, float))
-        self.n_config_checks += len(pts)
+        self.n_collision_checks += len(pts)
         return bool(self._free(pts).all())
 
     def is_motion_valid_batch(self, a: FloatArray, b: FloatArray) -> BoolArray:

@@ -33,6 +33,8 @@ with quiet_stdout():  # pybullet prints its build time on import
 from towerbench import robot as rb
 from towerbench import tower as tw
 from towerbench.errors import ConfigError
+from towerbench.tower.urdf import write_tower_urdf
+from towerbench.tower.variants import variant_tower
 from towerbench.transforms import pose_matrix
 from towerbench.types import BoolArray, FloatArray
 
@@ -138,7 +140,12 @@ class World:
         self.base_pose = pose_matrix(np.array(state[4]), np.array(state[5]))
         self.base_pose_inv = np.linalg.inv(self.base_pose)
         self.spec = SceneSpec(
-            self.region.id, self.mount_pose, self.climb, self.base_pose, tower_path, robot_path,
+            self.region.id,
+            self.mount_pose,
+            self.climb,
+            self.base_pose,
+            tower_path,
+            robot_path,
             self.member_of_link,
         )
         self._q = None
@@ -379,3 +386,21 @@ def _matrix_to_quat(rot: FloatArray) -> FloatArray:
         w, x, y, z = (m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s
     q = np.array([x, y, z, w])
     return q / np.linalg.norm(q)
+
+
+def variant_world(name: str, region: int, margin: float = 0.005) -> World:
+    """A :class:`~towerbench.world.World` of ``region`` on variant ``name``'s tower.
+
+    The region's primitives are computed on the variant tower and the robot is mounted on the variant's
+    leg (its leg frame), so the arm meets the variant's steel where it meets the benchmark's.
+
+    Raises:
+        ConfigError, UnknownRegionError.
+    """
+    tower = variant_tower(name)
+    reg = tw.get_region(region, tower=tower)
+    pos, quat = tower.leg_frame(reg.leg, 0.0)
+    with tempfile.TemporaryDirectory(prefix="towerbench-variant-") as tmp:
+        urdf = Path(tmp) / "tower.urdf"
+        write_tower_urdf(urdf, tw.region_primitives(tower, reg))
+        return World(region, margin=margin, tower_urdf=urdf, mount_pose=pose_matrix(pos, quat))

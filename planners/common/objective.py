@@ -146,8 +146,3 @@ def select(
     cand = tree.k_nearest(x_rand, k, sq)
     terms = evaluate(tree, cand, x_rand, step, L_step, alpha, c_max, q_rand, c_rand)
     return int(cand[int(np.argmin(terms.O))])
-
-
-def branch_manipulability(tree: Tree, i: int) -> float:
-    """M of node ``i`` itself: mean C(q) over its branch (root … i)."""
-    return float(tree.sum_manip[i] / (tree.depth[i] + 1.0))

@@ -5,9 +5,9 @@ checkers, the termination condition, seeding and the status map.
 
 How the problem reaches OMPL:
 
-* Space: ``ob.RealVectorStateSpace(problem.dim)`` with the problem's bounds, in every tier: ``task`` (3-D),
+* Space: ``ob.RealVectorStateSpace(problem.dim)`` with the problem's bounds, in every space: ``task`` (3-D),
   ``joint`` (6-D) and ``task_free`` (5-D, whose tilt coordinates are angles times a length, so OMPL's Euclidean
-  metric and path length are the tier's own metric, in metres).
+  metric and path length are the space's own metric, in metres).
 * States: ``problem.is_valid`` as a plain Python validity checker.
 * Motions: a Python subclass of ``ob.MotionValidator`` that calls ``problem.is_motion_valid``, so edges are
   checked exactly at ``problem.resolution`` by the problem itself (the wheel's trampoline forwards both C++

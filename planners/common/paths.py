@@ -1,7 +1,9 @@
 """Path utilities: length, joining two trees' branches, optional shortcutting.
 
 The seed paper does not post-process its paths, so none of towerbench's own planners shortcut by
-default; :func:`shortcut` exists for experiments and is opt-in.
+default; :func:`shortcut` (random smoothing) exists for experiments and is opt-in. The query screening has
+its own deterministic counterparts, :func:`towerbench.queries.screening.greedy_shortcut` and
+:func:`towerbench.queries.screening.metric_path_length` (the problem's metric).
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ def shortcut(
     iterations: int = 100,
     deadline: Deadline | None = None,
 ) -> FloatArray:
-    """Random shortcutting: replace the stretch between two random waypoints by a straight motion
+    """Random shortcutting (smoothing): replace the stretch between two random waypoints by a straight motion
     when that motion is valid and shorter. Not applied by default (the seed does not).
 
     Args:

@@ -74,7 +74,7 @@ from towerbench.planners.common.paths import join_trees, path_length
 from towerbench.planners.common.tree import Tree
 
 from towerbench.planner import Deadline, Param, Planner, PlanResult, Status
-from towerbench.problem_api import ProblemAPI
+from towerbench.problem_api import SPACES, ProblemAPI
 from towerbench.types import FloatArray, ProgressCallback, State
 
 _EPS = 1e-12
@@ -276,7 +276,11 @@ class RRTStarOps:
 class RRTStarConnectCore(Planner):
     """Bidirectional RRT* Connect with the BAS / multi-constraint / informed switches.
 
-    Not registered itself; :mod:`towerbench.planners.bbirrt` registers the three configurations.
+    Not registered itself; :mod:`towerbench.planners.bbirrt` registers the configurations. Their
+    ``defaults`` are the ``planner=<name>`` configs (``towerbench run --cfg job planner=<name>`` shows them;
+    ``null`` is "automatic"); each parameter's ``doc`` in :attr:`params_spec` says what it does, and
+    ``docs/planners.md`` maps them to the paper (§3.2 BAS: ``L_step``, ``eta``, ``d0``; §3.3 objective:
+    ``alpha``, ``objective_k``; §3.4 informed: ``prune_threshold``; Alg. 1: ``iter_max``).
     """
 
     params_spec: ClassVar[dict[str, Param]] = {
@@ -286,7 +290,7 @@ class RRTStarConnectCore(Planner):
         ),
         "step_size": STEP_SIZE,
         "L_step": Param(float, low=0.0, low_inclusive=False, nullable=True, doc="initial BAS step; null = step_size"),
-        "eta": Param(float, low=0.0, doc="BAS attenuation coefficient η"),
+        "eta": Param(float, low=0.0, doc="BAS attenuation η: step = L_step·exp(−η t), t = non-improving updates"),
         "d0": Param(float, low=0.0, low_inclusive=False, nullable=True, doc="initial antenna spacing; null = L_step"),
         "alpha": Param(float, low=0.0, high=1.0, doc="weight α of smoothness vs. operability in O"),
         "goal_bias": GOAL_BIAS,
@@ -332,8 +336,8 @@ class RRTStarConnectCore(Planner):
         "informed": True,
         "objective_cost": False,
     }
-    #: Generic in the dimension: the 5-D ``task_free`` tier is Euclidean in metres like ``task``.
-    spaces: ClassVar[tuple[str, ...]] = ("task", "joint", "task_free")
+    #: Generic in the dimension: the 5-D ``task_free`` space is Euclidean in metres like ``task``.
+    spaces: ClassVar[tuple[str, ...]] = SPACES
     name: ClassVar[str] = "rrt_star_connect_core"
 
     def _free_sampler(self, problem: ProblemAPI, deadline: Deadline) -> Callable[[np.random.Generator], State]:
@@ -364,7 +368,6 @@ class RRTStarConnectCore(Planner):
     ) -> PlanResult:
         p = self.params
         budget = deadline.budget
-        checks0 = (problem.n_config_checks, problem.n_motion_checks)
         start = np.asarray(problem.start, dtype=float)
         goal = np.asarray(problem.goal, dtype=float)
         lower = np.asarray(problem.lower, dtype=float)
@@ -493,8 +496,6 @@ class RRTStarConnectCore(Planner):
             "trees": [(t.nodes.copy(), t.parents.copy()) for t in trees],
             "bas_probes": [np.asarray(x) for x in probes[:max_probes]],
             "ellipsoid": ellipsoid,
-            "collision_checks": problem.n_config_checks - checks0[0],
-            "motion_checks": problem.n_motion_checks - checks0[1],
             "rewires": ops.rewires,
             "step_size": step,
             "connections": len(pairs_s),

@@ -24,9 +24,9 @@ Bit-identical means on the same software stack and CPU: numba compiles its kerne
 fixture records where it was made (``environment``); a mismatch on another machine or after a numpy, numba,
 OMPL or PyBullet upgrade names both environments in the failure, and the fixture is then regenerated there.
 
-Selection: with ``-m "not slow"`` every planner runs once (task space, region 2 query 1; 39 cases with
-``bbirrt`` and ``ompl_rrt_connect`` in every space and query, ~40 s on 2 shared cores); the rest of the
-195-case product is ``@pytest.mark.slow`` (the whole module: ~2.5 min).
+Selection: with ``-m "not slow"`` every planner runs once (task space, region 2 query 1), ``bbirrt`` in every
+space and query and ``ompl_rrt_connect`` in every space: 33 cases, ~30-60 s on the 2 shared cores; the rest of
+the 195-case product is ``@pytest.mark.slow`` (the whole module: 2-6 min, 1.5-3 CPU-minutes).
 
 Regenerate the fixture (after a deliberate change of results; say why in the commit) with::
 
@@ -64,9 +64,12 @@ MAX_ITERATIONS = 300
 TIME_LIMIT_S = 600.0
 #: Planners whose path is not reproducible for a seed (threaded OMPL termination, see the module docstring).
 UNREPRODUCIBLE_PATHS = frozenset({"ompl_prm", "ompl_prm_star"})
-#: The default-suite cases beyond "every planner once": the headline pair in every space and query.
-FULL_COVERAGE = ("bbirrt", "ompl_rrt_connect")
-DEFAULT_CASE = ("task", (2, 1))
+#: The query of the default suite's one case per planner (its cheapest for most planners).
+DEFAULT_QUERY = (2, 1)
+#: Beyond one case per planner, the default suite runs these in every space and query ...
+EVERY_CASE = ("bbirrt",)
+#: ... and these (the OMPL bridge) in every space on :data:`DEFAULT_QUERY`.
+EVERY_SPACE = ("ompl_rrt_connect",)
 
 T = TypeVar("T")
 
@@ -86,12 +89,13 @@ def all_cases() -> list[tuple[str, str, int, int]]:
 
 
 def in_default_suite(planner: str, space: str, region: int, query: int) -> bool:
-    """Whether a case runs without ``-m slow``: each planner once, the headline pair everywhere."""
-    if planner in FULL_COVERAGE:
+    """Whether a case is not marked slow: each planner once (task space), plus the wider coverage above."""
+    if planner in EVERY_CASE:
         return True
+    if (region, query) != DEFAULT_QUERY:
+        return False
     spaces = get_planner_class(planner).spaces
-    first_space = DEFAULT_CASE[0] if DEFAULT_CASE[0] in spaces else spaces[0]
-    return (space, (region, query)) == (first_space, DEFAULT_CASE[1])
+    return planner in EVERY_SPACE or space == ("task" if "task" in spaces else spaces[0])
 
 
 def budget_for(planner: str) -> Budget:

@@ -17,7 +17,7 @@ configuration instead of seven PyBullet ``getClosestPoints`` calls. What it comp
 
 Where the link is clear of the tower the value is a lower bound of PyBullet's distance: exact on boxes (up
 to :data:`TOLERANCE`), up to ~1 mm low near cylinders (the pad minus PyBullet's own cylinder margin);
-``tests/test_env_clearance.py`` bounds the error on random configurations. Where a link *penetrates* a
+``tests/envs/test_env_clearance.py`` bounds the error on random configurations. Where a link *penetrates* a
 primitive the value is negative but is the depth of the deepest capsule-axis point, not PyBullet's
 penetration depth (the environments never observe such states: the arm stops before a collision).
 """

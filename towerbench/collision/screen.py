@@ -34,7 +34,7 @@ from towerbench.robot.sweep import ARM_CAPSULES
 from towerbench.types import FloatArray
 
 #: Added to the margins in stage 2 (m): a guard against PyBullet's round-off (measured ≤ 0.6 µm above the
-#: capsule lower bound on random link–tower distances, ``tests/test_env_clearance.py``).
+#: capsule lower bound on random link–tower distances, ``tests/envs/test_env_clearance.py``).
 SCREEN_SLACK = 1e-5
 
 

@@ -1,4 +1,4 @@
-"""Kinematics of the ``task_free`` tier: tool-tip position plus a tilt of the tool axis within a cone.
+"""Kinematics of the ``task_free`` space: tool-tip position plus a tilt of the tool axis within a cone.
 
 A ``task_free`` state is ``x = (p, u, v)``: the tool-tip position ``p`` (world frame, m) and ``(u, v) = L · (a, b)``,
 where ``ω = (a, b, 0)`` is a rotation vector in the query's tool frame, perpendicular to the tool axis ``z``: the
@@ -7,11 +7,11 @@ angle ``|ω|`` about the in-plane axis ``ω / |ω|``. The tool axis stays within
 :data:`CONE_HALF_ANGLE` around the query's tool axis: the bounds are the box ``|a|, |b| <= CONE_HALF_ANGLE`` and
 :func:`in_cone` makes the states outside the round cone invalid. Rotation *about* the tool axis stays fixed (the
 query's): the tool axis is joint 6's axis, so that rotation is joint 6 alone and moves no collision geometry
-and no singularity distance (the finding of the previous ψ version of this tier).
+and no singularity distance (the finding of the previous ψ version of this space).
 
 :data:`TILT_LENGTH` ``L`` is the lever of the tilt, the tool tip to wrist-centre distance ``d6 + TOOL_LENGTH``
 (0.2525 m): a tilt by ``θ`` about the tool tip moves the wrist centre by ``2 L sin(θ/2) ≈ L θ``. Storing ``L · ω``
-makes the space Euclidean in metres, so every planner's own metric is the tier's metric
+makes the space Euclidean in metres, so every planner's own metric is the space's metric
 ``sqrt(|Δp|² + L² |Δω|²)`` (``|Δω|`` measures the tilt change to first order), without any planner knowing
 about the tilt.
 
@@ -290,7 +290,7 @@ class TaskFreeEdge:
         xs = np.ascontiguousarray(np.atleast_2d(np.asarray(xs, dtype=np.float64)))
         if xs.shape[1] != 5:
             raise ValueError(f"task_free states have 5 coordinates (x, y, z, L a, L b), got shape {xs.shape}")
-        # the base-frame positions as the task tier computes them (numpy), so tilt 0 gives its joints exactly
+        # the base-frame positions as the task space computes them (numpy), so tilt 0 gives its joints exactly
         p_base = np.ascontiguousarray((xs[:, :3] - self._base[:3, 3]) @ self._base[:3, :3])
         q, ok = _free_ik_rows(p_base, np.ascontiguousarray(xs[:, 3:]), self._inv_len, *self._ik_args)
         q[~ok] = np.nan

@@ -132,8 +132,3 @@ def cylinder_along(
     y = np.cross(z, x)
     center = np.asarray(start, float) + 0.5 * length * z
     return Cylinder(name, kind, member, _tup(center), frame_quat(x, y, z), float(radius), float(length))
-
-
-def primitive_distance(prim: Primitive, p: FloatArray) -> float:
-    """Distance from a point to a primitive (0 inside)."""
-    return prim.distance(p)

@@ -21,15 +21,13 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import tempfile
-from pathlib import Path
 from typing import Any
 
 from towerbench.errors import ConfigError
 from towerbench.tower.config import TowerConfig
 from towerbench.tower.generator import generate_tower
 from towerbench.tower.parts import Tower
-from towerbench.tower.regions import default_tower_config, get_region, region_primitives
+from towerbench.tower.regions import default_tower_config
 
 #: Parameter changes of each held-out variant relative to the benchmark tower.
 TOWER_VARIANTS: dict[str, dict[str, Any]] = {
@@ -60,25 +58,3 @@ def variant_config(name: str) -> TowerConfig:
 def variant_tower(name: str) -> Tower:
     """The generated tower of variant ``name`` (cached: towers are immutable)."""
     return generate_tower(variant_config(name))
-
-
-def variant_world(name: str, region: int, margin: float = 0.005) -> Any:
-    """A :class:`~towerbench.world.World` of ``region`` on variant ``name``'s tower.
-
-    The region's primitives are computed on the variant tower and the robot is mounted on the variant's
-    leg (its leg frame), so the arm meets the variant's steel where it meets the benchmark's.
-
-    Raises:
-        ConfigError, UnknownRegionError.
-    """
-    from towerbench.tower.urdf import write_tower_urdf
-    from towerbench.transforms import pose_matrix
-    from towerbench.world import World
-
-    tower = variant_tower(name)
-    reg = get_region(region, tower=tower)
-    pos, quat = tower.leg_frame(reg.leg, 0.0)
-    with tempfile.TemporaryDirectory(prefix="towerbench-variant-") as tmp:
-        urdf = Path(tmp) / "tower.urdf"
-        write_tower_urdf(urdf, region_primitives(tower, reg))
-        return World(region, margin=margin, tower_urdf=urdf, mount_pose=pose_matrix(pos, quat))

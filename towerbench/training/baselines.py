@@ -2,19 +2,18 @@
 
 One command regenerates everything under ``leaderboard/rl/`` (see ``docs/envs.md``)::
 
-    python -m towerbench.training.baselines --steps 10000 --seeds 0 1 2 --eval-freq 1000
+    towerbench rl-baselines steps=10000 seeds=[0,1,2] eval_freq=1000
 
 Each (algorithm, seed) is one ``towerbench train`` run (:func:`towerbench.training.sb3.train`) on the
 documented task (:data:`TASK`): region 2, episodes drawn from the ``train`` split, an ``EvalCallback`` on the
-held-out ``test`` split every ``--eval-freq`` steps (one deterministic episode per held-out query). The run
-directories stay in ``--runs`` (models, SB3 logs); the report is rebuilt from them after every run, so an
-interrupted sweep still leaves a table of exactly what finished. ``--report-only`` rebuilds it without
-training.
+held-out ``test`` split every ``eval_freq`` steps (one deterministic episode per held-out query). The run
+directories stay in ``runs`` (models, SB3 logs); the report is rebuilt from them after every run, so an
+interrupted sweep still leaves a table of exactly what finished. ``report_only=true`` rebuilds it without
+training. The keys and their defaults: :data:`BASELINES_ARGS`.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 import math
@@ -188,48 +187,73 @@ def report(runs: Path, out: Path, command: str) -> list[dict[str, Any]]:
     return finals
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the baselines in sequence (skipping finished runs) and write the report; returns the exit status."""
-    parser = argparse.ArgumentParser(prog="python -m towerbench.training.baselines", description=__doc__)
-    parser.add_argument("--steps", type=int, default=10000, help="env steps per run (default 10000)")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--baselines", nargs="+", choices=list(BASELINES), default=list(BASELINES))
-    parser.add_argument("--eval-freq", type=int, default=1000, help="env steps between evaluations")
-    parser.add_argument("--runs", type=Path, default=Path("outputs/rl_baselines"), help="run directories")
-    parser.add_argument("--out", type=Path, default=Path("leaderboard/rl"), help="report directory")
-    parser.add_argument("--report-only", action="store_true", help="rebuild the report from finished runs")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+#: The keys of ``towerbench rl-baselines`` and their defaults.
+BASELINES_ARGS: dict[str, Any] = {
+    "steps": 10000,
+    "seeds": [0, 1, 2],
+    "eval_freq": 1000,
+    "baselines": list(BASELINES),
+    "runs": "outputs/rl_baselines",
+    "out": "leaderboard/rl",
+    "report_only": False,
+}
+#: Keys the report's "Regenerate:" command always shows (the others only when not at their default).
+_SHOWN_KEYS = ("steps", "seeds", "eval_freq")
+
+
+def _options(argv: Sequence[str]) -> dict[str, Any]:
+    """The parsed and checked keys of ``towerbench rl-baselines``."""
+    from towerbench.args import parse_overrides
+    from towerbench.errors import ConfigError
+
+    o = parse_overrides(argv, BASELINES_ARGS, command="rl-baselines")
+    for key in ("steps", "eval_freq"):
+        if o[key] < 1:
+            raise ConfigError(f"{key}={o[key]}: {key} must be >= 1 env steps")
+    if not o["seeds"] or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in o["seeds"]):
+        raise ConfigError(f"seeds={o['seeds']}: seeds must be a non-empty list of integers >= 0, e.g. [0,1,2]")
+    unknown = [b for b in o["baselines"] if b not in BASELINES]
+    if unknown or not o["baselines"]:
+        raise ConfigError(f"baselines={o['baselines']}: choose from {list(BASELINES)}, e.g. [ppo,sac]")
+    return o
+
+
+def regenerate_command(o: dict[str, Any]) -> str:
+    """The command line the report quotes to regenerate it (``runs`` and ``report_only`` left out)."""
+    from towerbench.args import format_command
+
+    shown = {k: v for k, v in o.items() if k not in ("runs", "report_only")}
+    defaults = {k: v for k, v in BASELINES_ARGS.items() if k not in _SHOWN_KEYS}
+    return format_command("rl-baselines", shown, defaults)
+
+
+def baselines_main(argv: Sequence[str]) -> int:
+    """``towerbench rl-baselines [key=value ...]``: run the baselines in sequence (skipping finished runs)
+    and write the report; returns the exit status.
+
+    Raises:
+        ConfigError: A bad key or value (the CLI prints it and exits 2).
+    """
+    o = _options(argv)
     from towerbench.training.sb3 import compose_config, train
 
-    seeds = " ".join(map(str, args.seeds))
-    command = (
-        "python -m towerbench.training.baselines "
-        + f"--steps {args.steps} --seeds {seeds} --eval-freq {args.eval_freq}"
-    )
-    if args.baselines != list(BASELINES):
-        command += " --baselines " + " ".join(args.baselines)
-    if args.out != Path("leaderboard/rl"):
-        command += f" --out {args.out}"
-    if not args.report_only:
-        for seed in args.seeds:  # seed-major: an interrupted sweep has every baseline on its first seeds
-            for name in args.baselines:
-                run = args.runs / name / f"seed{seed}"
+    runs, out, steps = Path(o["runs"]), Path(o["out"]), int(o["steps"])
+    command = regenerate_command(o)
+    if not o["report_only"]:
+        for seed in o["seeds"]:  # seed-major: an interrupted sweep has every baseline on its first seeds
+            for name in o["baselines"]:
+                run = runs / name / f"seed{seed}"
                 if (run / "eval.json").is_file():
                     ev = json.loads((run / "eval.json").read_text())
-                    if ev.get("total_timesteps") == args.steps:
+                    if ev.get("total_timesteps") == steps:
                         log.info("%s seed %d: done already (%s)", name, seed, run)
                         continue
-                log.info("%s seed %d: training %d steps into %s", name, seed, args.steps, run)
-                summary = train(compose_config(run_overrides(name, seed, args.steps, args.eval_freq, run)))
+                log.info("%s seed %d: training %d steps into %s", name, seed, steps, run)
+                summary = train(compose_config(run_overrides(name, seed, steps, int(o["eval_freq"]), run)))
                 log.info(
                     "%s seed %d: held-out success %.0f %% after %.0f s",
                     name, seed, 100 * summary["success_rate"], summary["train_time_s"],
                 )  # fmt: skip
-                report(args.runs, args.out, command)
-    report(args.runs, args.out, command)
+                report(runs, out, command)
+    report(runs, out, command)
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

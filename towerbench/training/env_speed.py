@@ -1,21 +1,21 @@
 """Throughput of the Gymnasium envs as an RL user measures it: random-action steps per second, one process.
 
-``python -m towerbench.training.env_speed`` (or ``pytest -m bench tests/test_env_speed.py -s``) times
-``TowerArm-v0`` and, when ``panda-gym`` is installed, ``PandaReach-v3`` (PyBullet too) side by side:
-repeats alternate between the envs so that both see the same machine load, and the medians and their ratio
-are printed. ``--vector`` also times ``gym.make_vec(..., vectorization_mode="async")`` with 1, 2, … workers;
-``--profile N`` profiles N TowerArm-v0 steps instead (cProfile).
+``towerbench env-speed`` (or ``pytest -m bench tests/envs/test_env_speed.py -s``) times ``TowerArm-v0`` and, when
+``panda-gym`` is installed, ``PandaReach-v3`` (PyBullet too) side by side: repeats alternate between the envs
+so that both see the same machine load, and the medians and their ratio are printed. ``vector=[1,2]`` also
+times ``gym.make_vec(..., vectorization_mode="async")`` with 1, 2, … workers; ``profile=N`` profiles N
+TowerArm-v0 steps instead (cProfile). The keys and their defaults: :data:`ENV_SPEED_ARGS`.
 Episode resets are part of the timed loop (as in training); env construction and a warm-up are not.
 """
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import statistics
+import sys
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, TextIO
 
 
 def steps_per_s(env: Any, steps: int, seed: int = 0, warmup: int = 100) -> float:
@@ -128,25 +128,45 @@ def format_result(res: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Print the side-by-side throughput (and the async vector scaling with ``--vector``)."""
-    parser = argparse.ArgumentParser(prog="python -m towerbench.training.env_speed", description=__doc__)
-    parser.add_argument("--steps", type=int, default=2000)
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--region", type=int, default=2)
-    parser.add_argument("--vector", type=int, nargs="*", default=None, help="async worker counts, e.g. 1 2")
-    parser.add_argument("--exact", action="store_true", help='also time collision="exact" (the PyBullet-only check)')
-    parser.add_argument("--profile", type=int, default=0, help="only profile this many TowerArm-v0 steps (cProfile)")
-    args = parser.parse_args(argv)
-    if args.profile:
-        print(profile_steps(args.profile, args.region))  # noqa: T201  (a CLI's output)
+#: The keys of ``towerbench env-speed`` and their defaults.
+ENV_SPEED_ARGS: dict[str, Any] = {
+    "steps": 2000,
+    "repeats": 5,
+    "region": 2,
+    "vector": [],
+    "exact": False,
+    "profile": 0,
+}
+
+
+def env_speed_main(argv: Sequence[str], out: TextIO | None = None) -> int:
+    """``towerbench env-speed [key=value ...]``: print the side-by-side throughput (and the async vector
+    scaling with ``vector=[1,2]``, or a profile with ``profile=N``); returns the exit status.
+
+    Args:
+        argv: ``key=value`` arguments (:data:`ENV_SPEED_ARGS`).
+        out: Where the figures go (default stdout).
+
+    Raises:
+        ConfigError: A bad key or value (the CLI prints it and exits 2).
+    """
+    from towerbench.args import parse_overrides
+    from towerbench.errors import ConfigError
+
+    o = parse_overrides(argv, ENV_SPEED_ARGS, command="env-speed")
+    for key in ("steps", "repeats"):
+        if o[key] < 1:
+            raise ConfigError(f"{key}={o[key]}: {key} must be >= 1")
+    if o["profile"] < 0:
+        raise ConfigError(f"profile={o['profile']}: profile must be >= 0 steps (0: no profile)")
+    if not all(isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in o["vector"]):
+        raise ConfigError(f"vector={o['vector']}: vector must be a list of worker counts >= 1, e.g. [1,2]")
+    stream = sys.stdout if out is None else out
+    if o["profile"]:
+        stream.write(profile_steps(o["profile"], o["region"]))
         return 0
-    print(format_result(side_by_side(args.steps, args.repeats, args.region, args.exact)))  # noqa: T201  (a CLI's output)
-    for n in args.vector or []:
-        rate = vector_steps_per_s("TowerArm-v0", n, args.steps, region=args.region)
-        print(f"  TowerArm-v0 make_vec async, {n} workers: {rate:7.0f} env steps/s")  # noqa: T201
+    stream.write(format_result(side_by_side(o["steps"], o["repeats"], o["region"], o["exact"])) + "\n")
+    for n in o["vector"]:
+        rate = vector_steps_per_s("TowerArm-v0", n, o["steps"], region=o["region"])
+        stream.write(f"  TowerArm-v0 make_vec async, {n} workers: {rate:7.0f} env steps/s\n")
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

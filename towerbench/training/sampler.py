@@ -2,7 +2,7 @@
 
 Training (:func:`train_sampler_main`) runs a reference planner (default ``bbirrt``: anytime, informed,
 so its paths are refined toward the shortest) with a time budget on the *training* queries of every
-region — the one train/test split, every fourth query held out (:func:`towerbench.queries.split_queries`)
+region — the one train/test split, every fourth query held out (:func:`towerbench.queries.model.episode_pool`)
 — and fits :func:`towerbench.planners.learned_model.fit_sampler_model` to the successful paths::
 
     towerbench train-sampler [out=assets/models/learned_sampler.npz] [seed=0] [runs=3] [iterations=60]
@@ -13,7 +13,6 @@ uniform sampling) on the *held-out* queries, stopping at the first solution, wit
 
     towerbench eval-sampler [seeds=10] [time_limit=5.0] [out=leaderboard/learned_sampler.md]
 
-(also ``python -m towerbench.training.sampler {train|evaluate} [key=value ...]``).
 
 On tower variants (:mod:`towerbench.training.sampler_variants`, :mod:`towerbench.training.sampler_heldout`):
 train on generated queries of some variants, choose λ on tuning queries of those variants, evaluate on the
@@ -22,9 +21,9 @@ screened test queries of a held-out variant (anytime, costs at matched budgets):
     towerbench train-sampler train_variants=[heavy_legs,bolts3,wide_gauge] regions=[1,2,3] runs=1
     towerbench eval-sampler variant=k_bracing model=leaderboard/rl/learned_sampler_variants.npz regions=[1]
 
-Trials run through the trial engine (:mod:`towerbench.bench.trial`): seeds derive from
-``SeedSequence([seed, region, query id, run])`` and kernels are compiled before the first timed trial, as in
-``towerbench run``.
+Trials run through the one producer loop (:func:`towerbench.experiment.trial.run_trials`): seeds derive from
+``SeedSequence([seed, region, query id, run])``, kernels are compiled before the first timed trial and an OMPL
+reference planner's trials run in a fresh process each, as in ``towerbench run``.
 """
 
 from __future__ import annotations
@@ -33,7 +32,6 @@ import json
 import logging
 import math
 import statistics
-import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -41,15 +39,15 @@ from typing import Any
 
 import numpy as np
 
-from towerbench import __version__
+from towerbench import __version__, stats
 from towerbench.args import format_usage, parse_overrides, wants_help
-from towerbench.bench.trial import run_trial, trial_seed, warm_up
 from towerbench.errors import ConfigError, InvalidStateError
+from towerbench.experiment.trial import TrialOutcome, fixed, problems_of, run_trials, trial_seed, warm_up
 from towerbench.planner import Budget, Planner, get_planner_class
 from towerbench.planners.learned import LearnedSamplerRRTConnect, default_model_path
 from towerbench.planners.learned_model import SamplerModel, fit_sampler_model
 from towerbench.problem import make_problem
-from towerbench.queries import Query, load_queries, queries_hash, query_file, split_queries
+from towerbench.queries.model import Query, episode_pool, load_queries, queries_hash, query_file
 from towerbench.training.sampler_heldout import (
     VARIANT_EVAL_DEFAULTS,
     endpoint_key,
@@ -58,9 +56,11 @@ from towerbench.training.sampler_heldout import (
 )
 from towerbench.training.sampler_variants import (
     DEFAULT_TOWER,
+    REFERENCE,
     VARIANT_MODEL,
     VARIANT_TRAIN_DEFAULTS,
     collect_variant_paths,
+    reference_path,
     tune_lam,
 )
 from towerbench.world import World
@@ -136,7 +136,7 @@ def collect_paths(
     warm_up()  # compile the kernels before the first timed reference run
     for region in regions:
         key = str(region)
-        train = split_queries(load_queries(region), "train")
+        train = episode_pool(load_queries(region), "train")
         if not straight:
             train = [q for q in train if not q.straight_line_free]
         if max_queries is not None:
@@ -146,14 +146,21 @@ def collect_paths(
         with World(region) as world:
             problems = _problems(world, region, train)
             info["training_queries"][key] = [q.id for q, _ in problems]
-            ok = 0
-            for q, problem in problems:
-                shoulders[key] = 0.5 * (np.asarray(problem.lower) + np.asarray(problem.upper))
-                for run in range(int(runs)):
-                    res = run_trial(planner, problem, budget, trial_rng(seed, region, q.id, run)).result
-                    if res is not None and res.success and res.path is not None:
-                        ok += 1
-                        paths[key].append((problem.start.copy(), problem.goal.copy(), np.asarray(res.path)))
+            if problems:  # the bounds centre of the region's task box (every query of a region has it)
+                last = problems[-1][1]
+                shoulders[key] = 0.5 * (np.asarray(last.lower) + np.asarray(last.upper))
+            done = run_trials(
+                {REFERENCE: fixed(planner)},
+                problems_of((q.id, problem) for q, problem in problems),
+                int(runs),
+                budget=budget,
+                seed=seed,
+                region=region,
+                collect=reference_path,
+            )
+            found = [t.collected for t in done if t.collected is not None]
+            paths[key] += found
+            ok = len(found)
             info["successes"][key] = ok
             info["trials"][key] = len(problems) * int(runs)
         log.info("region %d: %d/%d successful reference paths", region, ok, info["trials"][key])
@@ -272,17 +279,23 @@ def evaluate(argv: Sequence[str]) -> tuple[list[dict[str, Any]], dict[str, Any]]
     rows = []
     pooled: dict[str, list] = {name: [] for name in planners}
     for region in [int(r) for r in o["regions"]]:
-        test = split_queries(load_queries(region), "test")
+        test = episode_pool(load_queries(region), "test")
         with World(region) as world:
             problems = _problems(world, region, test)
             by_planner: dict[str, list] = {}
-            for name, planner in planners.items():
-                per_query = {}
-                for q, problem in problems:
-                    per_query[q.id] = [
-                        run_trial(planner, problem, budget, trial_rng(o["seed"], region, q.id, run))
-                        for run in range(int(o["seeds"]))
-                    ]
+            for name, planner in planners.items():  # planner → query → run, as the committed table was made
+                per_query: dict[int, list[TrialOutcome]] = {q.id: [] for q, _ in problems}
+                done = run_trials(
+                    {name: fixed(planner)},
+                    problems_of((q.id, problem) for q, problem in problems),
+                    int(o["seeds"]),
+                    budget=budget,
+                    seed=o["seed"],
+                    region=region,
+                )
+                for trial in done:
+                    per_query[trial.key.query].append(trial.outcome)
+                for q, _ in problems:
                     rows.append(_row(region, str(q.id), name, per_query[q.id]))
                 by_planner[name] = [r for rs in per_query.values() for r in rs]
                 pooled[name] += by_planner[name]
@@ -307,18 +320,19 @@ def _row(region: int | str, query: str, planner: str, results: list, baseline: l
     n = len(results)
     p_time = math.nan
     if baseline is not None and results is not baseline and n >= 6:
-        from scipy.stats import wilcoxon
 
-        def capped(rs: list) -> np.ndarray:
-            return np.array([r.result.first_solution_time_s if r.success else r.time_s for r in rs], dtype=float)
+        def capped(rs: list) -> dict[int, float]:  # keyed by position: the pairs share their query and seed
+            times = (r.result.first_solution_time_s if r.success else r.time_s for r in rs)
+            return {i: math.nan if t is None else float(t) for i, t in enumerate(times)}
 
-        p_time = float(wilcoxon(capped(results), capped(baseline)).pvalue)
+        p_time = stats.wilcoxon_paired(capped(results), capped(baseline)).p
     return {
         "region": region,
         "query": query,
         "planner": planner,
         "trials": n,
         "success": sum(r.success for r in results) / n if n else math.nan,
+        # failures are +inf (slower than any success), which stats.median would drop
         "median_first_s": statistics.median(times) if n else math.nan,
         "median_cost_m": statistics.median(costs) if costs else math.nan,
         "median_iterations": (
@@ -391,16 +405,3 @@ def evaluate_main(argv: Sequence[str]) -> int:
     write_table(rows, o, argv, Path(o["out"]))
     log.info("wrote %s", o["out"])
     return 0
-
-
-def _main(argv: Sequence[str]) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    if argv and argv[0] == "evaluate":
-        return evaluate_main(argv[1:])
-    if argv and argv[0] == "train":
-        return train_sampler_main(argv[1:])
-    raise ConfigError("usage: python -m towerbench.training.sampler {train|evaluate} [key=value ...]")
-
-
-if __name__ == "__main__":
-    sys.exit(_main(sys.argv[1:]))

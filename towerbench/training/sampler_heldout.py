@@ -4,12 +4,12 @@
 compares ``learned`` (λ from the model's tuning, or ``lam=``) with ``rrt_star_connect`` — the same RRT*
 Connect code with uniform sampling — on the variant's *screened* test queries, which no training or tuning
 step saw (a different tower, and queries screened like the benchmark's: ``towerbench gen-queries
-variant=<name>``, :mod:`towerbench.bench.screening`). The sets are read from the packaged
+variant=<name>``, :mod:`towerbench.queries.screening`). The sets are read from the packaged
 ``assets/queries`` or, if absent there, from ``queries_dir``; ``generate=true`` screens missing ones into
 ``queries_dir`` first (minutes per query: the oracles decide feasibility).
 
 Both planners run anytime (``refine_iterations=null``: they refine until the largest budget) on the same
-paired seeds (:func:`towerbench.bench.trial.trial_seed`); each trial gives its first-solution time and its
+paired seeds (:func:`towerbench.experiment.trial.trial_seed`); each trial gives its first-solution time and its
 best cost by every matched budget (from its progress trace). The model must not have been trained on the
 evaluated variant (checked against its metadata).
 """
@@ -24,14 +24,15 @@ from typing import Any
 
 import numpy as np
 
-from towerbench import __version__
-from towerbench.bench.trial import TrialOutcome, run_trial, trial_seed, warm_up
+from towerbench import __version__, stats
 from towerbench.errors import AssetError, ConfigError
+from towerbench.experiment.trial import TrialOutcome, fixed, run_trials, warm_up
 from towerbench.planner import Budget, Planner, get_planner_class
 from towerbench.planners.learned import LearnedSamplerRRTConnect, load_model
 from towerbench.problem import make_problem
-from towerbench.queries import Query, load_split, split_file_name
-from towerbench.tower.variants import variant_names, variant_world
+from towerbench.queries.model import Query, load_split, split_file_name
+from towerbench.tower.variants import variant_names
+from towerbench.world import variant_world
 
 #: ``eval-sampler`` keys of the held-out variant evaluation (merged into ``EVAL_DEFAULTS``).
 VARIANT_EVAL_DEFAULTS: dict[str, Any] = {
@@ -55,7 +56,7 @@ def held_out_queries(region: int, o: dict[str, Any]) -> tuple[list[Query], str]:
         pass
     name = split_file_name(region, "test", variant=variant)
     if not (folder / name).exists() and o["generate"]:
-        from towerbench.query_gen import generate_and_save
+        from towerbench.queries.generator import generate_and_save
 
         generate_and_save(region, n=int(o["n_generate"]), seed=0, directory=folder, variant=variant)
     return load_split(region, "test", variant=variant, directory=folder), str(folder)
@@ -79,10 +80,7 @@ def endpoint_key(q: Query) -> tuple[float, ...]:
 
 def _cost_by(outcome: TrialOutcome, budget: float) -> float:
     """Best cost found by ``budget`` seconds (``nan`` when none yet, or the trial failed its dense check)."""
-    if not outcome.success:
-        return math.nan
-    costs = [c for t, c in outcome.progress if t <= budget]
-    return float(min(costs)) if costs else math.nan
+    return stats.best_by(outcome.progress, budget) if outcome.success else math.nan
 
 
 def _t_first(outcome: TrialOutcome) -> float:
@@ -122,11 +120,16 @@ def evaluate_variant(o: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]
             for q in queries:
                 problem = make_problem(region, q, "task", world=world)
                 per = trials.setdefault((region, q.id), {})
-                for name, planner in planners.items():
-                    per[name] = [
-                        run_trial(planner, problem, budget, trial_seed(int(o["seed"]), region, q.id, run)[1])
-                        for run in range(int(o["seeds"]))
-                    ]
+                for name, planner in planners.items():  # query → planner → run, as the committed tables were made
+                    done = run_trials(
+                        {name: fixed(planner)},
+                        {q.id: fixed(problem)},
+                        int(o["seeds"]),
+                        budget=budget,
+                        seed=int(o["seed"]),
+                        region=region,
+                    )
+                    per[name] = [t.outcome for t in done]
         finally:
             world.close()
     ctx["trained_queries"] = trained
@@ -142,12 +145,11 @@ def _paired_log_ratios(a: Sequence[float], b: Sequence[float]) -> np.ndarray:
 
 def _pvalue_wilcoxon(a: Sequence[float], b: Sequence[float]) -> float:
     """Two-sided Wilcoxon signed-rank p of the paired log ratios (``nan`` under 6 pairs or all equal)."""
-    from scipy.stats import wilcoxon
-
     d = _paired_log_ratios(a, b)
     if len(d) < 6 or np.all(d == 0):
         return math.nan
-    return float(wilcoxon(d).pvalue)
+    # the one-sample test of the log ratios is the paired test of each log ratio against 0 (same differences)
+    return stats.wilcoxon_paired(dict(enumerate(d)), dict.fromkeys(range(len(d)), 0.0)).p
 
 
 def _median_ratio(a: Sequence[float], b: Sequence[float]) -> float:
@@ -172,6 +174,7 @@ def summarize(outcomes: dict[str, list[TrialOutcome]], budgets: Sequence[float])
         out[name] = {
             "trials": len(rs),
             "successes": sum(r.success for r in rs),
+            # failures are +inf (slower than any success), which stats.median would drop
             "median_first_s": statistics.median(times) if rs else math.nan,
             "cost": {b: [_cost_by(r, b) for r in rs] for b in budgets},
             "capped": [min(t, limit) for t in times],
@@ -181,11 +184,6 @@ def summarize(outcomes: dict[str, list[TrialOutcome]], budgets: Sequence[float])
     out["p_less_success"] = _fisher_less(lrn["successes"], u["successes"], u["trials"])
     out["p_cost"] = {b: _pvalue_wilcoxon(lrn["cost"][b], u["cost"][b]) for b in budgets}
     return out
-
-
-def _med(xs: Sequence[float]) -> float:
-    v = [x for x in xs if math.isfinite(x)]
-    return statistics.median(v) if v else math.nan
 
 
 def _f(x: float, digits: int = 3) -> str:
@@ -261,7 +259,8 @@ def write_variant_table(trials: dict, ctx: dict[str, Any], o: dict[str, Any], ar
         for name in PLANNERS:
             st = s[name]
             costs = [
-                f"{_f(_med(st['cost'][b]))} ({sum(map(math.isfinite, st['cost'][b]))}/{st['trials']})" for b in budgets
+                f"{_f(stats.median(st['cost'][b]))} ({sum(map(math.isfinite, st['cost'][b]))}/{st['trials']})"
+                for b in budgets
             ]
             is_l = name == "learned"
             lines.append(

@@ -4,9 +4,9 @@
 [n_tune=2] [tune_lams=[0.1,0.25,0.5]] ...`` trains the ``learned`` planner's model on towers that are not
 the held-out one (:mod:`towerbench.tower.variants`), on queries generated there:
 
-* **queries** — the candidates of :func:`towerbench.query_gen.iter_candidates` (:func:`candidates`) on
+* **queries** — the candidates of :func:`towerbench.queries.generator.iter_candidates` (:func:`candidates`) on
   each (variant, region) world, seeded by ``query_seed``, the region and the variant; screened cheaply:
-  the benchmark's endpoint test (:func:`towerbench.bench.screening.endpoint_rejection`: valid for both
+  the benchmark's endpoint test (:func:`towerbench.queries.screening.endpoint_rejection`: valid for both
   checkers, not near-singular, 8 mm from the steel) and a blocked straight line (a free one teaches
   nothing). No oracle: a query enters only if the reference planner solves it, and only its paths are
   learned from. Generation stops at ``gen_time_limit`` seconds per world;
@@ -32,17 +32,19 @@ from typing import Any
 import numpy as np
 
 from towerbench import robot as rb
-from towerbench.bench.screening import endpoint_rejection
-from towerbench.bench.trial import run_trial, trial_seed
 from towerbench.errors import ConfigError, TowerbenchError
+from towerbench.experiment.trial import TrialOutcome, fixed, run_trials
 from towerbench.planner import Budget, Planner, get_planner_class
 from towerbench.planners.learned import LearnedSamplerRRTConnect
 from towerbench.planners.learned_model import SamplerModel
 from towerbench.problem import PlanningProblem
-from towerbench.queries import Query
-from towerbench.query_gen import iter_candidates
-from towerbench.tower.variants import variant_names, variant_world
+from towerbench.problem_api import ProblemAPI
+from towerbench.queries.generator import iter_candidates
+from towerbench.queries.model import Query
+from towerbench.queries.screening import endpoint_rejection
+from towerbench.tower.variants import variant_names
 from towerbench.training.sampler_heldout import endpoint_key
+from towerbench.world import variant_world
 
 log = logging.getLogger(__name__)
 
@@ -63,6 +65,19 @@ DEFAULT_TOWER = "default"
 VARIANT_MODEL = "leaderboard/rl/learned_sampler_variants.npz"
 #: Tool–tower distance (m) of a generated endpoint, as in ``towerbench gen-queries``.
 NEAR = 0.15
+#: The planner label of the reference runs in :func:`run_trials` (one planner: the label names no choice).
+REFERENCE = "reference"
+
+
+def reference_path(problem: ProblemAPI, outcome: TrialOutcome) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``(start, goal, path)`` of a successful reference trial (else None): a :func:`run_trials` ``collect``.
+
+    Computed where the trial ran, so it works for a planner whose trials run in a fresh process too.
+    """
+    res = outcome.result
+    if res is None or not res.success or res.path is None:
+        return None
+    return problem.start.copy(), problem.goal.copy(), np.asarray(res.path)
 
 
 def check_variants(names: Sequence[str]) -> list[str]:
@@ -80,12 +95,12 @@ def check_variants(names: Sequence[str]) -> list[str]:
 def candidates(
     world: Any, rng: np.random.Generator, near: float = NEAR, max_attempts: int = 200_000
 ) -> Iterator[Query]:
-    """:func:`towerbench.query_gen.iter_candidates`'s candidates, decided the same way at a fraction of the cost.
+    """The candidates of :func:`towerbench.queries.generator.iter_candidates`, decided the same way, cheaper.
 
     The generator's own loop with the compiled lower bound of the tool distance
     (:class:`towerbench.collision.distance.LinkClearances`) as its pre-filter: a bound above ``near`` rejects
     (PyBullet's distance is at least the bound), otherwise PyBullet decides.
-    ``tests/test_learned_variants.py`` checks the two yield the same queries.
+    ``tests/training/test_learned_variants.py`` checks the two yield the same queries.
     """
     from towerbench.collision.distance import LinkClearances
 
@@ -174,16 +189,23 @@ def collect_variant_paths(
                 for k, (q, problem) in enumerate(found):
                     shoulders[key] = 0.5 * (np.asarray(problem.lower) + np.asarray(problem.upper))
                     is_tune = len(tune) < n_tune
-                    solved = False
-                    for run in range(1 if is_tune else int(o["runs"])):
-                        trials += not is_tune
-                        rng = trial_seed(int(o["seed"]), region, k, run)[1]
-                        res = run_trial(planner, problem, budget, rng).result
-                        if res is not None and res.success and res.path is not None:
-                            solved = True
-                            if not is_tune:
-                                ok += 1
-                                paths[key].append((problem.start.copy(), problem.goal.copy(), np.asarray(res.path)))
+                    runs = 1 if is_tune else int(o["runs"])
+                    trials += 0 if is_tune else runs
+                    # one query per call: whether the next query tunes or is fitted depends on this one's result
+                    done = run_trials(
+                        {REFERENCE: fixed(planner)},
+                        {k: fixed(problem)},
+                        runs,
+                        budget=budget,
+                        seed=int(o["seed"]),
+                        region=region,
+                        collect=reference_path,
+                    )
+                    found_paths = [t.collected for t in done if t.collected is not None]
+                    solved = bool(found_paths)
+                    if not is_tune:
+                        ok += len(found_paths)
+                        paths[key] += found_paths
                     info["query_endpoints"].append(list(endpoint_key(q)))  # fitted or not: never a test query
                     if not solved:
                         counts["reference_failed"] += 1
@@ -230,11 +252,21 @@ def tune_lam(
         world = variant_world(variant, region)
         try:
             problem = PlanningProblem(world, q, "task")
-            for name, planner in candidates.items():
-                for run in range(int(o["tune_seeds"])):
-                    out = run_trial(planner, problem, budget, trial_seed(int(o["seed"]), region, 1000 + q.id, run)[1])
-                    scores[name]["successes"] += int(out.success)
-                    scores[name]["total_time_s"] += _capped_time(out, limit)
+            for name, planner in candidates.items():  # candidate → run, as the committed λ choices were made
+                done = run_trials(
+                    {name: fixed(planner)},
+                    # The query slot 1000 + id: a tuning query's id (its generation index) already seeded its
+                    # one reference run in collect_variant_paths; the offset keeps the tuning trials off that
+                    # random stream (ids stay far below 1000: n_train + n_tune queries per world).
+                    {1000 + q.id: fixed(problem)},
+                    int(o["tune_seeds"]),
+                    budget=budget,
+                    seed=int(o["seed"]),
+                    region=region,
+                )
+                for trial in done:
+                    scores[name]["successes"] += int(trial.outcome.success)
+                    scores[name]["total_time_s"] += _capped_time(trial.outcome, limit)
         finally:
             world.close()
 

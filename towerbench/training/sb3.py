@@ -135,11 +135,11 @@ def _require(ok: bool, key: str, what: str, value: Any) -> None:
 
 
 def _check_queries(key: str, value: Any) -> None:
-    from towerbench.queries import SPLITS
+    from towerbench.queries.model import EPISODE_POOLS
 
-    if isinstance(value, str) and (value in SPLITS or Path(value).is_file()):
+    if isinstance(value, str) and (value in EPISODE_POOLS or Path(value).is_file()):
         return
-    raise ConfigError(f"{key} must be one of {', '.join(SPLITS)} or an existing query file, got {value!r}")
+    raise ConfigError(f"{key} must be one of {', '.join(EPISODE_POOLS)} or an existing query file, got {value!r}")
 
 
 def validate_config(cfg: dict[str, Any]) -> None:

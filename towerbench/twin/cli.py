@@ -113,8 +113,15 @@ def simulate_registration(
         sigma = (camera or Camera()).sigma
         floor = float(sigma * np.sqrt(np.mean(cos**2)))
         return RegistrationReport(
-            int(world.region.id), ab, scan, res, res.transform @ world.mount_pose, res.transform @ world.base_pose,
-            corrected, truth, floor,
+            int(world.region.id),
+            ab,
+            scan,
+            res,
+            res.transform @ world.mount_pose,
+            res.transform @ world.base_pose,
+            corrected,
+            truth,
+            floor,
         )
     finally:
         if own:
@@ -124,7 +131,7 @@ def simulate_registration(
 def write_corrected_scene(report: RegistrationReport, out: str | Path) -> Path:
     """Write ``registration.json`` and a loadable corrected ``scene.json`` (+ URDFs) into ``out``."""
     from towerbench.export import scene_dict
-    from towerbench.queries import load_queries
+    from towerbench.queries.model import load_queries
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -176,23 +183,41 @@ def register_main(argv: Sequence[str]) -> int:
 
 
 def execute_main(argv: Sequence[str]) -> int:
-    """``towerbench execute region=1 query=test_b planner=bbirrt [time=10] [seed=0] [space=task]``."""
+    """``towerbench execute region=1 query=test_b planner=bbirrt [time=10] [seed=0] [space=task]``.
+
+    The plan is one :func:`~towerbench.experiment.trial.run_trials` trial, run 0 of the query numbered as
+    ``towerbench run`` numbers it (a named query by its place in the named file, else the index), so it is
+    seeded as that run's trial 0 with the same ``seed`` and region.
+    """
     from towerbench.args import parse_overrides
     from towerbench.errors import ConfigError
+    from towerbench.execution import execute_path
+    from towerbench.experiment.trial import fixed, run_trials
     from towerbench.planner import Budget, make_planner
     from towerbench.problem import make_problem
-    from towerbench.twin.execution import execute_path
-    from towerbench.twin.named import get_named_query
+    from towerbench.queries.named import get_named_query, load_named_queries
 
-    o = parse_overrides(argv, {"region": 1, "query": "test_b", "planner": "bbirrt", "time": 10.0, "seed": 0,
-                               "space": "task"})
+    o = parse_overrides(
+        argv, {"region": 1, "query": "test_b", "planner": "bbirrt", "time": 10.0, "seed": 0, "space": "task"}
+    )
     query = o["query"]
     q = get_named_query(query) if isinstance(query, str) else int(query)
+    index = list(load_named_queries()).index(query) if isinstance(query, str) else int(query)
+    name = str(o["planner"])
     with World(int(o["region"])) as world:
         problem = make_problem(world.region.id, q, str(o["space"]), world=world)
-        res = make_planner(str(o["planner"])).solve(problem, Budget(time_limit=float(o["time"])), int(o["seed"]))
-        if not res.success:
-            raise ConfigError(f"planning failed: {res.status.value} after {res.time_s:.2f} s")
+        (trial,) = run_trials(
+            {name: lambda: make_planner(name)},
+            {index: fixed(problem)},
+            1,
+            budget=Budget(time_limit=float(o["time"])),
+            seed=int(o["seed"]),
+            region=int(world.region.id),
+        )
+        out, res = trial.outcome, trial.outcome.result
+        if not out.success or res is None:
+            crash = f" ({out.error})" if out.error else ""
+            raise ConfigError(f"planning failed: {out.status} after {out.time_s:.2f} s{crash}")
         joints = problem.path_joints(res.path)
         ex = execute_path(world, joints)
     print(

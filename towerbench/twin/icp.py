@@ -226,8 +226,12 @@ def point_to_plane_icp(
             moved = src[corr.src_index] @ t[:3, :3].T + t[:3, 3]
             robust = k_mad is None
             step = _gauss_newton_step(
-                moved, model.points[corr.dst_index], model.normals[corr.dst_index], moved.mean(axis=0),
-                scale=gate / 4.0 if robust else None, max_step=gate / 4.0 if robust else None,
+                moved,
+                model.points[corr.dst_index],
+                model.normals[corr.dst_index],
+                moved.mean(axis=0),
+                scale=gate / 4.0 if robust else None,
+                max_step=gate / 4.0 if robust else None,
             )
             t = step @ t
             iters += 1
@@ -267,15 +271,19 @@ def coarse_align(
         t = init
         for ds, gate in ((0.02, 0.15), (0.01, 0.06), (0.005, 0.03)):
             res = small_gicp.align(
-                model.points, src, init_T_target_source=t, registration_type="GICP",
-                downsampling_resolution=ds, max_correspondence_distance=gate, max_iterations=60, num_threads=2,
+                model.points,
+                src,
+                init_T_target_source=t,
+                registration_type="GICP",
+                downsampling_resolution=ds,
+                max_correspondence_distance=gate,
+                max_iterations=60,
+                num_threads=2,
             )
             t = np.asarray(res.T_target_source, float)
         return t
     keep = voxel_downsample(src, COARSE_PARAMS.voxel)
-    t, _, _ = point_to_plane_icp(
-        src[keep], model, init, COARSE_PARAMS, None if origins is None else origins[keep]
-    )
+    t, _, _ = point_to_plane_icp(src[keep], model, init, COARSE_PARAMS, None if origins is None else origins[keep])
     return t
 
 

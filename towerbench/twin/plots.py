@@ -9,10 +9,12 @@ from pathlib import Path
 import numpy as np
 
 from towerbench import robot as rb
+from towerbench.execution import SINGULAR_FRACTION, execution_modes, manipulability_profile
+from towerbench.experiment.trial import Collect, TrialOutcome, fixed, run_trials
 from towerbench.planner import Budget, make_planner
 from towerbench.problem import make_problem
-from towerbench.queries import Query
-from towerbench.twin.execution import SINGULAR_FRACTION, execution_modes, manipulability_profile
+from towerbench.problem_api import ProblemAPI
+from towerbench.queries.model import Query
 from towerbench.types import FloatArray
 from towerbench.world import World
 
@@ -27,8 +29,8 @@ FIG8B_PLANNERS = (
     "ompl_rrt_connect",
     "a_star",
 )
-#: Seeds of the minima table (the plot shows the first).
-FIG8B_SEEDS = (0, 1, 2, 3, 4)
+#: Runs of the minima table (the plot shows the first); each enters its trial seed with the base seed.
+FIG8B_RUNS = (0, 1, 2, 3, 4)
 
 
 @dataclass(frozen=True)
@@ -57,77 +59,90 @@ class Fig8bRun:
         return float(np.min(self.manipulability) / rb.C_MAX)
 
 
+def _fig8b_collector(world: World, execute: bool) -> Collect:
+    """What :func:`fig8b_runs` keeps of a trial, computed in the process that ran it (OMPL's: a fork)."""
+
+    def collect(problem: ProblemAPI, outcome: TrialOutcome) -> Fig8bRun | None:
+        res = outcome.result
+        if not outcome.success or res is None or res.path is None:
+            return None
+        path = np.asarray(res.path, float)
+        s, m = manipulability_profile(problem.path_joints(path))  # type: ignore[attr-defined]
+        if not execute:
+            return Fig8bRun(s, m)
+        ex = execution_modes(world, problem, path)
+        return Fig8bRun(
+            s, m, ex["executed"], ex["execution_reason"], ex["executed_waypoints"], ex["execution_reason_waypoints"]
+        )
+
+    return collect
+
+
 def fig8b_runs(
     query: Query,
     planners: Sequence[str] = FIG8B_PLANNERS,
-    seeds: Sequence[int] = FIG8B_SEEDS,
+    runs: Sequence[int] = FIG8B_RUNS,
     region: int = 1,
     time_limit: float = 2.0,
     space: str = "task",
     execute: bool = True,
     world: World | None = None,
+    seed: int = 0,
+    query_index: int | None = None,
 ) -> dict[str, list[Fig8bRun | None]]:
-    """Plan ``query`` with each planner and seed at its default stop rule within ``time_limit``.
+    """Plan ``query`` with each planner and run at its default stop rule within ``time_limit``.
+
+    The trials are :func:`~towerbench.experiment.trial.run_trials`'s: run ``k`` of a planner is seeded by
+    ``trial_seed(seed, region, query_index, k)``, as ``towerbench run`` seeds its trials, and OMPL's planners run
+    in fresh processes.
+
+    Args:
+        query: The query.
+        planners: Registered planner names.
+        runs: Run numbers.
+        region: Region (when ``world`` is None).
+        time_limit: Seconds per trial.
+        space: Planning space.
+        execute: Execute every path in both modes (:func:`towerbench.execution.execution_modes`).
+        world: The world (default: one of ``region``, closed afterwards).
+        seed: Base seed.
+        query_index: The query number in the trial seeds (default ``query.id``). The leaderboard's named sweep
+            (``query_file=named``) numbers the named queries by their place in the named file: with that index
+            and ``seed=0`` these are its trials.
 
     Returns:
-        ``planner → [run per seed]``, None where planning failed geometrically. With ``execute`` every path is
-        executed in both modes (:func:`towerbench.twin.execution.execution_modes`).
+        ``planner → [run per run number]``, None where planning failed (geometrically, or a crash).
     """
     own = world is None
     world = world or World(region)
     try:
-        out: dict[str, list[Fig8bRun | None]] = {}
-        for name in planners:
-            runs: list[Fig8bRun | None] = []
-            for seed in seeds:
-                problem = make_problem(world.region.id, query, space, world=world)
-                res = make_planner(name).solve(problem, Budget(time_limit=time_limit), seed)
-                if not res.success or res.path is None:
-                    runs.append(None)
-                    continue
-                path = np.asarray(res.path, float)
-                s, m = manipulability_profile(problem.path_joints(path))
-                if not execute:
-                    runs.append(Fig8bRun(s, m))
-                    continue
-                ex = execution_modes(world, problem, path)
-                runs.append(
-                    Fig8bRun(
-                        s,
-                        m,
-                        ex["executed"],
-                        ex["execution_reason"],
-                        ex["executed_waypoints"],
-                        ex["execution_reason_waypoints"],
-                    )
-                )
-            out[name] = runs
+        names = list(planners)
+        problem = make_problem(world.region.id, query, space, world=world)  # no per-trial state: shared
+        out: dict[str, list[Fig8bRun | None]] = {name: [] for name in names}
+        trials = run_trials(
+            {name: lambda name=name: make_planner(name) for name in names},
+            {int(query.id if query_index is None else query_index): fixed(problem)},
+            list(runs),
+            budget=Budget(time_limit=time_limit),
+            seed=seed,
+            region=int(world.region.id),
+            collect=_fig8b_collector(world, execute),
+        )
+        for trial in trials:  # run → planner order; each planner's list stays in run order
+            out[trial.key.planner].append(trial.collected)
         return out
     finally:
         if own:
             world.close()
 
 
-def manipulability_curves(
-    query: Query,
-    planners: Sequence[str] = DEFAULT_PLANNERS,
-    region: int = 1,
-    time_limit: float = 2.0,
-    seed: int = 0,
-    world: World | None = None,
-) -> dict[str, tuple[FloatArray, FloatArray]]:
-    """``name → (s, C(q))`` along the dense joint path of one seed (failures left out; no execution)."""
-    runs = fig8b_runs(query, planners, (seed,), region, time_limit, execute=False, world=world)
-    return {name: (r[0].s, r[0].manipulability) for name, r in runs.items() if r[0] is not None}
-
-
 def minima_table(runs: dict[str, list[Fig8bRun | None]]) -> str:
-    """Markdown: per planner the dense-path minimum of ``C/C_MAX`` per seed, how many dip below the threshold,
+    """Markdown: per planner the dense-path minimum of ``C/C_MAX`` per run, how many dip below the threshold,
     and how many executions succeeded in each mode."""
     n = max(len(v) for v in runs.values())
     head = [
         "Planner",
-        *[f"seed {k}" for k in range(n)],
+        *[f"run {k}" for k in range(n)],
         f"below {SINGULAR_FRACTION}",
         "Executed (dense)",
         "Executed (waypoints)",

@@ -224,11 +224,25 @@ def register_scan(
         rmse_refined, kept = _refined_rmse(moved, model, corrections, params, moved_o)
     log.info(
         "registration: RMSE %.2f mm -> %.3f mm (refined %.3f mm), %d iterations, %s",
-        rmse_before * 1e3, rmse_after * 1e3, rmse_refined * 1e3, iters, coarse,
+        rmse_before * 1e3,
+        rmse_after * 1e3,
+        rmse_refined * 1e3,
+        iters,
+        coarse,
     )
     return RegistrationResult(
-        t, coarse_t, str(coarse), rmse_before, rmse_after, rmse_refined, len(before.residuals),
-        len(corr.residuals), iters, corrections, kept, time.perf_counter() - t0,
+        t,
+        coarse_t,
+        str(coarse),
+        rmse_before,
+        rmse_after,
+        rmse_refined,
+        len(before.residuals),
+        len(corr.residuals),
+        iters,
+        corrections,
+        kept,
+        time.perf_counter() - t0,
     )
 
 

@@ -32,7 +32,7 @@ with quiet_stdout():
     from pybullet_utils import bullet_client
 
 from towerbench import robot as rb
-from towerbench.tower import urdf_link_names, write_tower_urdf
+from towerbench.tower import write_tower_urdf
 from towerbench.tower.primitives import Primitive
 from towerbench.tower.urdf import unit_cylinder_obj
 from towerbench.types import FloatArray
@@ -247,8 +247,3 @@ class TowerScanner:
             viewpoints=np.atleast_2d(np.asarray(viewpoints, float)),
             origins=np.concatenate(eyes) @ rot.T + t,
         )
-
-
-def link_names_of(primitives: Sequence[Primitive]) -> list[str]:
-    """Owner id of each tower link index (as in the scanner's segmentation)."""
-    return urdf_link_names(list(primitives))

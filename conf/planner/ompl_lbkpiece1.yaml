@@ -1,7 +1,0 @@
-# OMPL LBKPIECE1 (ompl 2.0.1 wheel); values are OMPL's own defaults
-# Planner class: towerbench.planners.ompl_planners:LBKPIECE1; parameters documented there
-name: ompl_lbkpiece1
-params:
-  range: null  # max extension per step (planning-space units: m or rad); null = 5 % of the bounds diagonal (the own planners' step_size); 0.0 = OMPL auto, 0.2 x max extent
-  border_fraction: 0.9  # fraction of expansions from border cells of the projection grid
-  min_valid_path_fraction: 0.5  # keep a motion if at least this fraction is valid
