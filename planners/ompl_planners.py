@@ -1,7 +1,7 @@
 """OMPL geometric planners (the ``ompl`` 2.0.1 PyPI wheel, nanobind bindings) as towerbench plugins.
 
 One base class, :class:`OMPLPlanner`, builds the OMPL problem from a
-:class:`~towerbench.problem_api.ProblemAPI` through :mod:`towerbench.planners.common.ompl_bridge` (space,
+:class:`~towerbench.problem_api.ProblemAPI` through :mod:`towerbench.planners.ompl_bridge` (space,
 validity checkers, termination from the search's deadline, seeding: documented there) and maps the result
 back; each subclass only names the OMPL class and its parameters (with their types and ranges).
 
@@ -18,7 +18,8 @@ from typing import Any, ClassVar
 import numpy as np
 import ompl.base as ob
 import ompl.geometric as og
-from towerbench.planners.common.ompl_bridge import (
+from towerbench.planners.common.rrt_star_connect_core import auto_step
+from towerbench.planners.ompl_bridge import (
     STATUS_MAP,
     Monitor,
     seed_ompl,
@@ -27,7 +28,6 @@ from towerbench.planners.common.ompl_bridge import (
     termination,
     to_array,
 )
-from towerbench.planners.common.rrt_star_connect_core import auto_step
 
 from towerbench.planner import Deadline, Param, Planner, PlanResult, Status
 from towerbench.problem_api import SPACES, ProblemAPI

@@ -31,5 +31,3 @@ def quiet_stdout() -> Iterator[None]:
 def _libc_fflush() -> None:
     with contextlib.suppress(Exception):
         ctypes.CDLL(None).fflush(None)
-
-

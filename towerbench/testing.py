@@ -72,9 +72,7 @@ class ToyProblem:
         inb = np.all((xs >= self.lower) & (xs <= self.upper), axis=1)
         if len(self.boxes) == 0:
             return inb
-        inside = np.all(
-            (xs[:, None, :] >= self.boxes[None, :, 0]) & (xs[:, None, :] <= self.boxes[None, :, 1]), axis=2
-        )
+        inside = np.all((xs[:, None, :] >= self.boxes[None, :, 0]) & (xs[:, None, :] <= self.boxes[None, :, 1]), axis=2)
         return inb & ~inside.any(axis=1)
 
     def is_valid(self, x: State) -> bool:

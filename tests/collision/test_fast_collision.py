@@ -251,6 +251,7 @@ def cold_cache(tmp_path_factory):
     return _run_json(_COLD_TRIAL, cache), cache
 
 
+@pytest.mark.slow  # the fixture compiles every kernel from a cold cache (2 min on this 2-core machine)
 def test_cold_cache_first_trial_succeeds_and_compiles_nothing_after_warm_up(cold_cache):
     res, _ = cold_cache
     assert res["n_kernels"] >= 20  # the dispatcher scan found the kernel modules
@@ -259,6 +260,7 @@ def test_cold_cache_first_trial_succeeds_and_compiles_nothing_after_warm_up(cold
     assert res["success"], res["status"]
 
 
+@pytest.mark.slow
 def test_second_process_loads_every_kernel_from_the_cache(cold_cache):
     _, cache = cold_cache
     res = _run_json(_WARM_CACHE, cache)

@@ -19,7 +19,7 @@ _JOB = textwrap.dedent(
     import json, sys
     from towerbench.experiment.config import RunSpec
     from towerbench.experiment.runner import TrialRunner
-    from towerbench.planners.common.ompl_bridge import _OMPL_STATE
+    from towerbench.planners.ompl_bridge import _OMPL_STATE
 
     def run(out, queries):
         spec = RunSpec(planner="ompl_rrt_connect", planner_params={}, region=2, space="task", time_limit=1.0,

@@ -400,6 +400,7 @@ def test_sigterm_finishes_the_recording_and_removes_the_world_tempdir(tmp_path: 
         assert make_reader(fh).get_summary() is not None, "SIGTERM left the MCAP unfinished"
 
 
+@pytest.mark.slow  # compiles every kernel from a cold cache (2 min on this 2-core machine)
 def test_cold_numba_cache_solves_on_the_first_trial(tmp_path: Path) -> None:
     """A fresh process with an empty NUMBA_CACHE_DIR: compilation happens before the clock starts."""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}

@@ -25,13 +25,19 @@ from towerbench.testing import ToyProblem
 
 def _random_tree(rng: np.random.Generator, dim: int, n: int) -> Tree:
     target = rng.uniform(0, 1, dim)
-    tree = Tree(rng.uniform(0, 1, dim), target=target, capacity=4, root_q=rng.uniform(-3, 3, 6),
-                root_manip=float(rng.uniform(0, 1)))
+    tree = Tree(
+        rng.uniform(0, 1, dim),
+        target=target,
+        capacity=4,
+        root_q=rng.uniform(-3, 3, 6),
+        root_manip=float(rng.uniform(0, 1)),
+    )
     for _ in range(n - 1):
         x = rng.uniform(0, 1, dim)
         par = int(rng.integers(tree.n))
-        tree.add(x, par, tree.cost[par] + np.linalg.norm(x - tree.x[par]), rng.uniform(-3, 3, 6),
-                 float(rng.uniform(0, 1)))
+        tree.add(
+            x, par, tree.cost[par] + np.linalg.norm(x - tree.x[par]), rng.uniform(-3, 3, 6), float(rng.uniform(0, 1))
+        )
     return tree
 
 
@@ -183,8 +189,17 @@ def test_objective_terms_normalized(seed: int) -> None:
         q_r = rng.uniform(-10, 10, 6) if rng.random() < 0.8 else None
         c_r = float(rng.uniform(0, 2))
         step = float(rng.uniform(0.01, 0.5))
-        terms = objective.evaluate(tree, np.arange(tree.n), x_rand, step, float(rng.uniform(0.01, 0.5)),
-                                   float(rng.uniform(0, 1)), 1.0, q_r, c_r)
+        terms = objective.evaluate(
+            tree,
+            np.arange(tree.n),
+            x_rand,
+            step,
+            float(rng.uniform(0.01, 0.5)),
+            float(rng.uniform(0, 1)),
+            1.0,
+            q_r,
+            c_r,
+        )
         for arr in (terms.P_bar, terms.R_bar, terms.M_bar):
             assert np.all((arr >= 0.0) & (arr <= 1.0))
         assert np.all(terms.O >= 0.0) and np.all(terms.O <= 2.0)
@@ -197,8 +212,9 @@ def test_objective_terms_normalized(seed: int) -> None:
 def test_objective_equals_seed_formula_near_goal() -> None:
     tree = Tree(np.zeros(3), target=np.array([0.05, 0.0, 0.0]), root_q=np.zeros(6), root_manip=0.5)
     x_rand = np.array([0.04, 0.0, 0.0])
-    terms = objective.evaluate(tree, np.arange(1), x_rand, step=0.1, L_step=0.1, alpha=0.3, c_max=1.0,
-                               q_rand=np.full(6, 0.1), c_rand=0.7)
+    terms = objective.evaluate(
+        tree, np.arange(1), x_rand, step=0.1, L_step=0.1, alpha=0.3, c_max=1.0, q_rand=np.full(6, 0.1), c_rand=0.7
+    )
     assert terms.P_bar[0] == pytest.approx(0.01 / 0.1)  # (P − P_min)/(P_max − P_min) as printed
     assert terms.R[0] == pytest.approx(6 * 0.01)
     assert terms.M[0] == pytest.approx((0.7 + 0.5) / 2)
@@ -255,8 +271,9 @@ def test_inner_loops_stop_at_an_expired_deadline() -> None:
         assert rng.draws == draws and beetle.t == 1
     # informed rejection sampling: a small ellipsoid outside the box rejects every try
     for deadline, draws in ((live, 1000), (expired, 1)):
-        sampler = InformedSampler(np.full(3, 1.5), np.full(3, 1.6), np.zeros(3), np.ones(3), max_tries=1000,
-                                  deadline=deadline)
+        sampler = InformedSampler(
+            np.full(3, 1.5), np.full(3, 1.6), np.zeros(3), np.ones(3), max_tries=1000, deadline=deadline
+        )
         rng = _CountingRng(1)
         x = sampler.sample(1.05 * sampler.c_min, rng)
         assert rng.draws == draws and np.all((x >= 0) & (x <= 1))  # the clipped last candidate

@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 import pytest
-import towerbench.planners.common.ompl_bridge as bridge
+import towerbench.planners.ompl_bridge as bridge
 import towerbench.planners.ompl_planners as op
 
 from towerbench.errors import ConfigError

@@ -102,9 +102,7 @@ def test_fk_matches_pybullet(bullet) -> None:
 
 def test_jacobian_matches_pybullet(bullet) -> None:
     client, body, links, joints = bullet
-    movable = [
-        j for j in range(client.getNumJoints(body)) if client.getJointInfo(body, j)[2] != pybullet.JOINT_FIXED
-    ]
+    movable = [j for j in range(client.getNumJoints(body)) if client.getJointInfo(body, j)[2] != pybullet.JOINT_FIXED]
     arm_cols = [movable.index(joints[n]) for n in rb.JOINT_NAMES]
     # localPosition is in the link (URDF) frame here, not the inertial frame: the tool frame is the TCP.
     # The tool's centre of mass is off its frame origin, so a wrong convention would fail this test.
@@ -269,6 +267,4 @@ def test_fk_hand_computed_pose() -> None:
     np.testing.assert_allclose(tcp[:3, 3], [0.0, reach, rb.MDH_D[0]], atol=1e-15)
     # elbow at -90 deg (theta3 = -pi/2) points the forearm straight down from the horizontal upper arm
     tcp = rb.fk(np.array([0.0, -np.pi / 2, -np.pi / 2, 0.0, 0.0, 0.0]))
-    np.testing.assert_allclose(
-        tcp[:3, 3], [rb.MDH_A[2], 0.0, rb.MDH_D[0] - (reach - rb.MDH_A[2])], atol=1e-15
-    )
+    np.testing.assert_allclose(tcp[:3, 3], [rb.MDH_A[2], 0.0, rb.MDH_D[0] - (reach - rb.MDH_A[2])], atol=1e-15)

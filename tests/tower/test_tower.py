@@ -298,9 +298,7 @@ def test_urdf_loads_and_collides(tower: Tower, tmp_path: Path) -> None:
         if any(p.distance(outside) < 0.005 for p in prims):  # pick the free side of the flange
             outside = inside - rot[:, thick_axis] * (leg.half_extents[thick_axis] + 0.010)
         sphere = client.createCollisionShape(pybullet.GEOM_SPHERE, radius=0.001)
-        probe = client.createMultiBody(
-            baseMass=0, baseCollisionShapeIndex=sphere, basePosition=inside.tolist()
-        )
+        probe = client.createMultiBody(baseMass=0, baseCollisionShapeIndex=sphere, basePosition=inside.tolist())
         pts = client.getClosestPoints(body, probe, 0.05)
         assert pts and min(p[8] for p in pts) < 0
         assert names[min(pts, key=lambda p: p[8])[3]] == leg.member

@@ -17,8 +17,9 @@ from towerbench.robot.fk_compiled import fk_into
 
 
 @njit(cache=True, inline="always")
-def _sdf(j: int, kind: np.ndarray, rot: np.ndarray, ctr: np.ndarray, par: np.ndarray,
-         px: float, py: float, pz: float) -> float:
+def _sdf(
+    j: int, kind: np.ndarray, rot: np.ndarray, ctr: np.ndarray, par: np.ndarray, px: float, py: float, pz: float
+) -> float:
     """Exact signed distance from a point to primitive ``j`` (box or z-axis cylinder)."""
     dx = px - ctr[j, 0]
     dy = py - ctr[j, 1]
@@ -252,4 +253,3 @@ def grid_fill(kind, rot, ctr, par, lo, hi, gmeta, gdims, rng, fill, counts, item
                         if fill:
                             items[counts[cell]] = j
                         counts[cell] += 1
-

@@ -29,7 +29,10 @@ COVER_EPS = 1e-6
 
 
 def capsule_spheres(
-    p0: FloatArray, p1: FloatArray, radius: float, max_inflation: float = DEFAULT_MAX_INFLATION,
+    p0: FloatArray,
+    p1: FloatArray,
+    radius: float,
+    max_inflation: float = DEFAULT_MAX_INFLATION,
     eps: float = COVER_EPS,
 ) -> tuple[FloatArray, FloatArray]:
     """Spheres covering the solid capsule of ``radius`` around segment ``p0``-``p1``.
@@ -69,7 +72,10 @@ def capsule_spheres(
 
 
 def cylinder_spheres(
-    p0: FloatArray, p1: FloatArray, radius: float, max_inflation: float = DEFAULT_MAX_INFLATION,
+    p0: FloatArray,
+    p1: FloatArray,
+    radius: float,
+    max_inflation: float = DEFAULT_MAX_INFLATION,
     eps: float = COVER_EPS,
 ) -> tuple[FloatArray, FloatArray]:
     """Spheres covering a solid cylinder: the cover of the capsule on the same axis (which contains it)."""
@@ -77,7 +83,10 @@ def cylinder_spheres(
 
 
 def box_spheres(
-    center: FloatArray, half_extents: FloatArray, rpy: FloatArray = (0.0, 0.0, 0.0), cell: float = 0.02,
+    center: FloatArray,
+    half_extents: FloatArray,
+    rpy: FloatArray = (0.0, 0.0, 0.0),
+    cell: float = 0.02,
     eps: float = COVER_EPS,
 ) -> tuple[FloatArray, FloatArray]:
     """Spheres covering a solid box: one per cell of an ``n_x × n_y × n_z`` grid over it.

@@ -154,9 +154,7 @@ LINKS: tuple[LinkGeometry, ...] = (
         0.3,
     ),
     # Socket-wrench tool; frame at the TCP, the capsule spans exactly [flange, TCP].
-    LinkGeometry(
-        "tool", (Capsule((0.0, 0.0, 0.012 - TOOL_LENGTH), (0.0, 0.0, -0.012), 0.012),), _ORANGE, 0.2
-    ),
+    LinkGeometry("tool", (Capsule((0.0, 0.0, 0.012 - TOOL_LENGTH), (0.0, 0.0, -0.012), 0.012),), _ORANGE, 0.2),
 )
 
 #: Link geometry by name.

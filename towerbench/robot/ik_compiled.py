@@ -53,10 +53,17 @@ def subdivide(t: np.ndarray, k: np.ndarray, n_coarse: int) -> np.ndarray | None:
     seg = np.repeat(np.arange(len(k)), k)
     frac = (np.arange(len(seg)) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
     return np.append(t[seg] + frac * dt[seg], 1.0)
+
+
 _CONSTS = (
-    np.ascontiguousarray(MDH_ALPHA, dtype=np.float64), np.ascontiguousarray(MDH_OFFSET, dtype=np.float64),
-    np.ascontiguousarray(JOINT_LOWER, dtype=np.float64), np.ascontiguousarray(JOINT_UPPER, dtype=np.float64),
-    float(UPPER_ARM), float(FOREARM), float(SHOULDER_HEIGHT), float(WRIST_TO_FLANGE + TOOL_LENGTH),
+    np.ascontiguousarray(MDH_ALPHA, dtype=np.float64),
+    np.ascontiguousarray(MDH_OFFSET, dtype=np.float64),
+    np.ascontiguousarray(JOINT_LOWER, dtype=np.float64),
+    np.ascontiguousarray(JOINT_UPPER, dtype=np.float64),
+    float(UPPER_ARM),
+    float(FOREARM),
+    float(SHOULDER_HEIGHT),
+    float(WRIST_TO_FLANGE + TOOL_LENGTH),
 )
 
 
@@ -67,9 +74,22 @@ def _wrap(a: float) -> float:
 
 @njit(cache=True)
 def _ik_point(
-    r06: np.ndarray, px: float, py: float, pz: float, branch: int, alpha: np.ndarray, offset: np.ndarray,
-    lower: np.ndarray, upper: np.ndarray, l2: float, l3: float, sh_h: float, wrist: float,
-    r03: np.ndarray, r36: np.ndarray, out: np.ndarray,
+    r06: np.ndarray,
+    px: float,
+    py: float,
+    pz: float,
+    branch: int,
+    alpha: np.ndarray,
+    offset: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    l2: float,
+    l3: float,
+    sh_h: float,
+    wrist: float,
+    r03: np.ndarray,
+    r36: np.ndarray,
+    out: np.ndarray,
 ) -> bool:
     """IK of one TCP pose (rotation ``r06``, position ``p``) into ``out``; False if unreachable or outside
     the limits (``out`` is NaN when unreachable). ``r03``/``r36`` are 3×3 work arrays."""
@@ -136,8 +156,16 @@ def _ik_point(
 
 @njit(cache=True)
 def _ik_loop(
-    poses: np.ndarray, branch: int, alpha: np.ndarray, offset: np.ndarray, lower: np.ndarray,
-    upper: np.ndarray, l2: float, l3: float, sh_h: float, wrist: float,
+    poses: np.ndarray,
+    branch: int,
+    alpha: np.ndarray,
+    offset: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    l2: float,
+    l3: float,
+    sh_h: float,
+    wrist: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     n = poses.shape[0]
     out = np.empty((n, 6))
@@ -145,16 +173,47 @@ def _ik_loop(
     r03 = np.empty((3, 3))
     r36 = np.empty((3, 3))
     for i in range(n):
-        ok[i] = _ik_point(poses[i, :3, :3], poses[i, 0, 3], poses[i, 1, 3], poses[i, 2, 3], branch, alpha,
-                          offset, lower, upper, l2, l3, sh_h, wrist, r03, r36, out[i])
+        ok[i] = _ik_point(
+            poses[i, :3, :3],
+            poses[i, 0, 3],
+            poses[i, 1, 3],
+            poses[i, 2, 3],
+            branch,
+            alpha,
+            offset,
+            lower,
+            upper,
+            l2,
+            l3,
+            sh_h,
+            wrist,
+            r03,
+            r36,
+            out[i],
+        )
     return out, ok
 
 
 @njit(cache=True, inline="always")
 def _ik_on_segment(
-    t: float, a: np.ndarray, d: np.ndarray, rot: np.ndarray, base_r: np.ndarray, base_t: np.ndarray, branch: int,
-    alpha: np.ndarray, offset: np.ndarray, lower: np.ndarray, upper: np.ndarray, l2: float, l3: float,
-    sh_h: float, wrist: float, r03: np.ndarray, r36: np.ndarray, out: np.ndarray,
+    t: float,
+    a: np.ndarray,
+    d: np.ndarray,
+    rot: np.ndarray,
+    base_r: np.ndarray,
+    base_t: np.ndarray,
+    branch: int,
+    alpha: np.ndarray,
+    offset: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    l2: float,
+    l3: float,
+    sh_h: float,
+    wrist: float,
+    r03: np.ndarray,
+    r36: np.ndarray,
+    out: np.ndarray,
 ) -> bool:
     """IK of the tool-tip point ``a + t d`` (world frame) into ``out``; False when it has none."""
     wx = a[0] + t * d[0] - base_t[0]
@@ -169,20 +228,61 @@ def _ik_on_segment(
 
 @njit(cache=True)
 def _ik_world(
-    x: np.ndarray, rot: np.ndarray, base_r: np.ndarray, base_t: np.ndarray, branch: int, alpha: np.ndarray,
-    offset: np.ndarray, lower: np.ndarray, upper: np.ndarray, l2: float, l3: float, sh_h: float, wrist: float,
+    x: np.ndarray,
+    rot: np.ndarray,
+    base_r: np.ndarray,
+    base_t: np.ndarray,
+    branch: int,
+    alpha: np.ndarray,
+    offset: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    l2: float,
+    l3: float,
+    sh_h: float,
+    wrist: float,
 ) -> tuple[np.ndarray, bool]:
     q = np.empty(6)
-    ok = _ik_on_segment(0.0, x, x, rot, base_r, base_t, branch, alpha, offset, lower, upper, l2, l3, sh_h, wrist,
-                        np.empty((3, 3)), np.empty((3, 3)), q)
+    ok = _ik_on_segment(
+        0.0,
+        x,
+        x,
+        rot,
+        base_r,
+        base_t,
+        branch,
+        alpha,
+        offset,
+        lower,
+        upper,
+        l2,
+        l3,
+        sh_h,
+        wrist,
+        np.empty((3, 3)),
+        np.empty((3, 3)),
+        q,
+    )
     return q, ok
 
 
 @njit(cache=True)
 def _task_edge_coarse(
-    a: np.ndarray, b: np.ndarray, step: float, rot: np.ndarray, base_r: np.ndarray, base_t: np.ndarray,
-    branch: int, alpha: np.ndarray, offset: np.ndarray, lower: np.ndarray, upper: np.ndarray, l2: float,
-    l3: float, sh_h: float, wrist: float,
+    a: np.ndarray,
+    b: np.ndarray,
+    step: float,
+    rot: np.ndarray,
+    base_r: np.ndarray,
+    base_t: np.ndarray,
+    branch: int,
+    alpha: np.ndarray,
+    offset: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    l2: float,
+    l3: float,
+    sh_h: float,
+    wrist: float,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """IK at ``t = 0, 1/n, …, 1`` along the tool-tip segment a→b, one sample per ``step`` of tool travel:
     ``(t, q, status)`` with status 0 ok, 1 IK failure (then empty)."""
@@ -193,18 +293,39 @@ def _task_edge_coarse(
     r36 = np.empty((3, 3))
     qs = np.empty((m, 6))
     for i in range(m):
-        if not _ik_on_segment(t[i], a, d, rot, base_r, base_t, branch, alpha, offset, lower, upper, l2, l3,
-                              sh_h, wrist, r03, r36, qs[i]):
+        if not _ik_on_segment(
+            t[i], a, d, rot, base_r, base_t, branch, alpha, offset, lower, upper, l2, l3, sh_h, wrist, r03, r36, qs[i]
+        ):
             return t[:0], qs[:0], 1
     return t, qs, 0
 
 
 @njit(cache=True)
 def _task_edge_refine(
-    a: np.ndarray, b: np.ndarray, t: np.ndarray, qs: np.ndarray, max_sweep: float, radii: np.ndarray,
-    max_rounds: int, mdh: np.ndarray, cp0: np.ndarray, cp1: np.ndarray, crad: np.ndarray, cframe: np.ndarray,
-    rot: np.ndarray, base_r: np.ndarray, base_t: np.ndarray, branch: int, alpha: np.ndarray, offset: np.ndarray,
-    lower: np.ndarray, upper: np.ndarray, l2: float, l3: float, sh_h: float, wrist: float,
+    a: np.ndarray,
+    b: np.ndarray,
+    t: np.ndarray,
+    qs: np.ndarray,
+    max_sweep: float,
+    radii: np.ndarray,
+    max_rounds: int,
+    mdh: np.ndarray,
+    cp0: np.ndarray,
+    cp1: np.ndarray,
+    crad: np.ndarray,
+    cframe: np.ndarray,
+    rot: np.ndarray,
+    base_r: np.ndarray,
+    base_t: np.ndarray,
+    branch: int,
+    alpha: np.ndarray,
+    offset: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    l2: float,
+    l3: float,
+    sh_h: float,
+    wrist: float,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Refine the samples ``(t, qs)`` of the segment a→b until no arm point moves more than ``max_sweep``
     per step (the chord + curvature bound of :func:`towerbench.robot.sweep.segment_sweep`); only new
@@ -262,8 +383,26 @@ def _task_edge_refine(
                 break
             for j in range(1, ks[i]):
                 nt[c] = t[i] + (t[i + 1] - t[i]) * j / ks[i]
-                if not _ik_on_segment(nt[c], a, d, rot, base_r, base_t, branch, alpha, offset, lower, upper,
-                                      l2, l3, sh_h, wrist, r03, r36, nq[c]):
+                if not _ik_on_segment(
+                    nt[c],
+                    a,
+                    d,
+                    rot,
+                    base_r,
+                    base_t,
+                    branch,
+                    alpha,
+                    offset,
+                    lower,
+                    upper,
+                    l2,
+                    l3,
+                    sh_h,
+                    wrist,
+                    r03,
+                    r36,
+                    nq[c],
+                ):
                     return empty, none, 1
                 sample_geometry_into(nq[c], mdh, cp0, cp1, cframe, nrots[c], oo, nends[c])
                 c += 1
@@ -293,8 +432,11 @@ class TaskEdge:
             raise ValueError(f"branch must be in 0..7, got {branch}")
         pose = np.asarray(base_pose, dtype=np.float64)
         self._ik_args = (
-            np.ascontiguousarray(tool_rot_base, dtype=np.float64), np.ascontiguousarray(pose[:3, :3]),
-            np.ascontiguousarray(pose[:3, 3]), int(branch), *_CONSTS,
+            np.ascontiguousarray(tool_rot_base, dtype=np.float64),
+            np.ascontiguousarray(pose[:3, :3]),
+            np.ascontiguousarray(pose[:3, 3]),
+            int(branch),
+            *_CONSTS,
         )
         self._sweep_args = (np.ascontiguousarray(radii, dtype=np.float64), int(max_rounds), MDH_ROWS, *ARM_CAPSULES[:4])
 

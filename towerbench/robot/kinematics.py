@@ -158,9 +158,7 @@ def compute_c_max(n_starts: int = 64, seed: int = 0) -> float:
     bounds = list(zip(JOINT_LOWER, JOINT_UPPER, strict=True))
     best = 0.0
     for x0 in starts:
-        res = minimize(
-            _neg_manip, x0, method="L-BFGS-B", bounds=bounds, options={"ftol": 1e-15, "gtol": 1e-12}
-        )
+        res = minimize(_neg_manip, x0, method="L-BFGS-B", bounds=bounds, options={"ftol": 1e-15, "gtol": 1e-12})
         best = max(best, -float(res.fun))
     return best
 
@@ -349,9 +347,7 @@ def rotation_log(r: FloatArray) -> FloatArray:
     r = np.asarray(r, dtype=np.float64)
     tr = np.trace(r, axis1=-2, axis2=-1)
     cos = np.clip((tr - 1.0) / 2.0, -1.0, 1.0)
-    vee = np.stack(
-        [r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]], -1
-    )
+    vee = np.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]], -1)
     sin = 0.5 * np.linalg.norm(vee, axis=-1)
     ang = np.arctan2(sin, cos)
     small = ang < 1e-6

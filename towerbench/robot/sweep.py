@@ -76,8 +76,14 @@ def arm_capsules() -> tuple[np.ndarray, ...]:
 
 @njit(cache=True)
 def sample_geometry_into(
-    q: np.ndarray, mdh: np.ndarray, cp0: np.ndarray, cp1: np.ndarray, cframe: np.ndarray,
-    rr: np.ndarray, oo: np.ndarray, ends: np.ndarray,
+    q: np.ndarray,
+    mdh: np.ndarray,
+    cp0: np.ndarray,
+    cp1: np.ndarray,
+    cframe: np.ndarray,
+    rr: np.ndarray,
+    oo: np.ndarray,
+    ends: np.ndarray,
 ) -> None:
     """Forward kinematics at ``q``: frames into ``rr``/``oo`` (7 frames) and the capsules' end points
     (base frame) into ``ends`` ``(n_capsules, 2, 3)``."""
@@ -91,8 +97,15 @@ def sample_geometry_into(
 
 @njit(cache=True)
 def segment_sweep(
-    qa: np.ndarray, qb: np.ndarray, ends_a: np.ndarray, ends_b: np.ndarray, rot_a: np.ndarray,
-    rot_b: np.ndarray, crad: np.ndarray, cframe: np.ndarray, radii: np.ndarray,
+    qa: np.ndarray,
+    qb: np.ndarray,
+    ends_a: np.ndarray,
+    ends_b: np.ndarray,
+    rot_a: np.ndarray,
+    rot_b: np.ndarray,
+    crad: np.ndarray,
+    cframe: np.ndarray,
+    radii: np.ndarray,
 ) -> float:
     """Bound on the displacement of any arm point over the linear joint step ``qa → qb`` (module docstring);
     ``ends_*``/``rot_*`` are :func:`sample_geometry_into`'s end points and frame rotations at each end."""

@@ -94,10 +94,26 @@ def _unwrap_to(q: np.ndarray, ref: np.ndarray) -> None:
 
 @njit(cache=True)
 def _ik_free(
-    t: float, a: np.ndarray, d: np.ndarray, inv_len: float, rot: np.ndarray, base_r: np.ndarray,
-    base_t: np.ndarray, branch: int, alpha: np.ndarray, offset: np.ndarray, lower: np.ndarray,
-    upper: np.ndarray, l2: float, l3: float, sh_h: float, wrist: float, r06: np.ndarray, r03: np.ndarray,
-    r36: np.ndarray, out: np.ndarray,
+    t: float,
+    a: np.ndarray,
+    d: np.ndarray,
+    inv_len: float,
+    rot: np.ndarray,
+    base_r: np.ndarray,
+    base_t: np.ndarray,
+    branch: int,
+    alpha: np.ndarray,
+    offset: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    l2: float,
+    l3: float,
+    sh_h: float,
+    wrist: float,
+    r06: np.ndarray,
+    r03: np.ndarray,
+    r36: np.ndarray,
+    out: np.ndarray,
 ) -> bool:
     """Wrapped IK of the state ``a + t d`` (5-D) into ``out``: the tilted pose's IK on the branch."""
     wx = a[0] + t * d[0] - base_t[0]
@@ -112,9 +128,21 @@ def _ik_free(
 
 @njit(cache=True)
 def _free_ik_rows(
-    p_base: np.ndarray, tilts: np.ndarray, inv_len: float, rot: np.ndarray, base_r: np.ndarray, base_t: np.ndarray,
-    branch: int, alpha: np.ndarray, offset: np.ndarray, lower: np.ndarray, upper: np.ndarray, l2: float,
-    l3: float, sh_h: float, wrist: float,
+    p_base: np.ndarray,
+    tilts: np.ndarray,
+    inv_len: float,
+    rot: np.ndarray,
+    base_r: np.ndarray,
+    base_t: np.ndarray,
+    branch: int,
+    alpha: np.ndarray,
+    offset: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    l2: float,
+    l3: float,
+    sh_h: float,
+    wrist: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Wrapped IK of base-frame tool-tip positions ``(n, 3)`` at tilts ``(n, 2)`` (``L a, L b``): ``(q, ok)``."""
     n = p_base.shape[0]
@@ -123,28 +151,89 @@ def _free_ik_rows(
     r06, r03, r36 = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
     for i in range(n):
         _tilt_into(rot, tilts[i, 0] * inv_len, tilts[i, 1] * inv_len, r06)
-        ok[i] = _ik_point(r06, p_base[i, 0], p_base[i, 1], p_base[i, 2], branch, alpha, offset, lower, upper, l2,
-                          l3, sh_h, wrist, r03, r36, q[i])
+        ok[i] = _ik_point(
+            r06,
+            p_base[i, 0],
+            p_base[i, 1],
+            p_base[i, 2],
+            branch,
+            alpha,
+            offset,
+            lower,
+            upper,
+            l2,
+            l3,
+            sh_h,
+            wrist,
+            r03,
+            r36,
+            q[i],
+        )
     return q, ok
 
 
 @njit(cache=True)
 def _free_ik_world(
-    x: np.ndarray, inv_len: float, rot: np.ndarray, base_r: np.ndarray, base_t: np.ndarray, branch: int,
-    alpha: np.ndarray, offset: np.ndarray, lower: np.ndarray, upper: np.ndarray, l2: float, l3: float,
-    sh_h: float, wrist: float,
+    x: np.ndarray,
+    inv_len: float,
+    rot: np.ndarray,
+    base_r: np.ndarray,
+    base_t: np.ndarray,
+    branch: int,
+    alpha: np.ndarray,
+    offset: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    l2: float,
+    l3: float,
+    sh_h: float,
+    wrist: float,
 ) -> tuple[np.ndarray, bool]:
     q = np.empty(6)
-    ok = _ik_free(0.0, x, x, inv_len, rot, base_r, base_t, branch, alpha, offset, lower, upper, l2, l3, sh_h,
-                  wrist, np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), q)
+    ok = _ik_free(
+        0.0,
+        x,
+        x,
+        inv_len,
+        rot,
+        base_r,
+        base_t,
+        branch,
+        alpha,
+        offset,
+        lower,
+        upper,
+        l2,
+        l3,
+        sh_h,
+        wrist,
+        np.empty((3, 3)),
+        np.empty((3, 3)),
+        np.empty((3, 3)),
+        q,
+    )
     return q, ok
 
 
 @njit(cache=True)
 def _free_edge_coarse(
-    a: np.ndarray, b: np.ndarray, step: float, q0: np.ndarray, inv_len: float, rot: np.ndarray,
-    base_r: np.ndarray, base_t: np.ndarray, branch: int, alpha: np.ndarray, offset: np.ndarray,
-    lower: np.ndarray, upper: np.ndarray, l2: float, l3: float, sh_h: float, wrist: float,
+    a: np.ndarray,
+    b: np.ndarray,
+    step: float,
+    q0: np.ndarray,
+    inv_len: float,
+    rot: np.ndarray,
+    base_r: np.ndarray,
+    base_t: np.ndarray,
+    branch: int,
+    alpha: np.ndarray,
+    offset: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    l2: float,
+    l3: float,
+    sh_h: float,
+    wrist: float,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """IK at ``t = 0, 1/n, …, 1`` along the 5-D segment a→b, one sample per ``step`` of its length, joints 4 and 6
     unwrapped along the samples (the first to ``q0`` unless it is NaN): ``(t, q, status)`` with status 0 ok,
@@ -158,8 +247,28 @@ def _free_edge_coarse(
     r06, r03, r36 = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
     qs = np.empty((m, 6))
     for i in range(m):
-        if not _ik_free(t[i], a, d, inv_len, rot, base_r, base_t, branch, alpha, offset, lower, upper, l2, l3,
-                        sh_h, wrist, r06, r03, r36, qs[i]):
+        if not _ik_free(
+            t[i],
+            a,
+            d,
+            inv_len,
+            rot,
+            base_r,
+            base_t,
+            branch,
+            alpha,
+            offset,
+            lower,
+            upper,
+            l2,
+            l3,
+            sh_h,
+            wrist,
+            r06,
+            r03,
+            r36,
+            qs[i],
+        ):
             return t[:0], qs[:0], 1
         if i > 0:
             _unwrap_to(qs[i], qs[i - 1])
@@ -170,10 +279,31 @@ def _free_edge_coarse(
 
 @njit(cache=True)
 def _free_edge_refine(
-    a: np.ndarray, b: np.ndarray, t: np.ndarray, qs: np.ndarray, max_sweep: float, inv_len: float,
-    radii: np.ndarray, max_rounds: int, mdh: np.ndarray, cp0: np.ndarray, cp1: np.ndarray, crad: np.ndarray,
-    cframe: np.ndarray, rot: np.ndarray, base_r: np.ndarray, base_t: np.ndarray, branch: int, alpha: np.ndarray,
-    offset: np.ndarray, lower: np.ndarray, upper: np.ndarray, l2: float, l3: float, sh_h: float, wrist: float,
+    a: np.ndarray,
+    b: np.ndarray,
+    t: np.ndarray,
+    qs: np.ndarray,
+    max_sweep: float,
+    inv_len: float,
+    radii: np.ndarray,
+    max_rounds: int,
+    mdh: np.ndarray,
+    cp0: np.ndarray,
+    cp1: np.ndarray,
+    crad: np.ndarray,
+    cframe: np.ndarray,
+    rot: np.ndarray,
+    base_r: np.ndarray,
+    base_t: np.ndarray,
+    branch: int,
+    alpha: np.ndarray,
+    offset: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    l2: float,
+    l3: float,
+    sh_h: float,
+    wrist: float,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Refine ``(t, qs)`` of the 5-D segment a→b until no arm point moves more than ``max_sweep`` per step
     (the rule and caps of :func:`towerbench.robot.ik_compiled._task_edge_refine`); each round re-unwraps joints 4
@@ -233,8 +363,28 @@ def _free_edge_refine(
                 break
             for j in range(1, ks[i]):
                 nt[c] = t[i] + (t[i + 1] - t[i]) * j / ks[i]
-                if not _ik_free(nt[c], a, d, inv_len, rot, base_r, base_t, branch, alpha, offset, lower, upper,
-                                l2, l3, sh_h, wrist, r06, r03, r36, nq[c]):
+                if not _ik_free(
+                    nt[c],
+                    a,
+                    d,
+                    inv_len,
+                    rot,
+                    base_r,
+                    base_t,
+                    branch,
+                    alpha,
+                    offset,
+                    lower,
+                    upper,
+                    l2,
+                    l3,
+                    sh_h,
+                    wrist,
+                    r06,
+                    r03,
+                    r36,
+                    nq[c],
+                ):
                     return empty, none, 1
                 _unwrap_to(nq[c], nq[c - 1])
                 sample_geometry_into(nq[c], mdh, cp0, cp1, cframe, nrots[c], oo, nends[c])
@@ -274,8 +424,11 @@ class TaskFreeEdge:
         self._base = pose
         self._inv_len = 1.0 / self.tilt_length
         self._ik_args = (
-            np.ascontiguousarray(tool_rot_base, dtype=np.float64), np.ascontiguousarray(pose[:3, :3]),
-            np.ascontiguousarray(pose[:3, 3]), int(branch), *_CONSTS,
+            np.ascontiguousarray(tool_rot_base, dtype=np.float64),
+            np.ascontiguousarray(pose[:3, :3]),
+            np.ascontiguousarray(pose[:3, 3]),
+            int(branch),
+            *_CONSTS,
         )
         self._radii = np.ascontiguousarray(radii, dtype=np.float64)
         self._sweep_args = (self._radii, int(max_rounds), MDH_ROWS, *ARM_CAPSULES[:4])

@@ -69,9 +69,7 @@ def _vec(v: np.ndarray | tuple[float, ...]) -> str:
     return " ".join(_f(x) for x in v)
 
 
-def _origin(
-    xyz: np.ndarray | tuple[float, ...], rpy: np.ndarray | tuple[float, ...] = (0.0, 0.0, 0.0)
-) -> str:
+def _origin(xyz: np.ndarray | tuple[float, ...], rpy: np.ndarray | tuple[float, ...] = (0.0, 0.0, 0.0)) -> str:
     return f'<origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>'
 
 
@@ -103,9 +101,7 @@ def _link_xml(link: LinkGeometry) -> str:
             f'    <visual name="{link.name}_v{k}">{origin}<geometry>{geom}</geometry>'
             f'<material name="{link.name}_mat"><color rgba="{_vec(link.rgba)}"/></material></visual>'
         )
-        lines.append(
-            f'    <collision name="{link.name}_c{k}">{origin}<geometry>{geom}</geometry></collision>'
-        )
+        lines.append(f'    <collision name="{link.name}_c{k}">{origin}<geometry>{geom}</geometry></collision>')
     lines.append("  </link>")
     return "\n".join(lines)
 
@@ -162,9 +158,7 @@ def robot_urdf(climb: float | None = None, lead_screw: float | None = None) -> s
     parts = ['<?xml version="1.0"?>', '<robot name="towerbench_climber">']
     parts += [_link_xml(link) for link in LINKS]
     if climb is None:
-        parts.append(
-            _joint_xml("climb", "prismatic", "mount", "platform", (0, 0, 0), limits=(*CLIMB_RANGE, 2000, 0.2))
-        )
+        parts.append(_joint_xml("climb", "prismatic", "mount", "platform", (0, 0, 0), limits=(*CLIMB_RANGE, 2000, 0.2)))
     else:
         parts.append(_joint_xml("climb", "fixed", "mount", "platform", (0, 0, climb)))
     if lead_screw is None:
@@ -180,9 +174,7 @@ def robot_urdf(climb: float | None = None, lead_screw: float | None = None) -> s
         )
     else:
         parts.append(
-            _joint_xml(
-                "lead_screw", "fixed", "platform", "upper_gripper", (0, 0, UPPER_GRIPPER_Z + lead_screw)
-            )
+            _joint_xml("lead_screw", "fixed", "platform", "upper_gripper", (0, 0, UPPER_GRIPPER_Z + lead_screw))
         )
     parts.append(_joint_xml("arm_mount", "fixed", "platform", "base_link", ARM_MOUNT_XYZ))
     parents = ("base_link", *ARM_LINKS[:5])

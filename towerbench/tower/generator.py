@@ -106,9 +106,7 @@ def _trim_for_corner(b: _Builder, m: Member, at_start: bool, leg: int, face: int
     trims = list(m.trims)
     k = 0 if at_start else 1
     for _ in range(200):
-        m2 = Member(
-            m.id, m.kind, m.section, m.start, m.end, m.flange_dirs, (trims[0], trims[1]), m.face, m.leg
-        )
+        m2 = Member(m.id, m.kind, m.section, m.start, m.end, m.flange_dirs, (trims[0], trims[1]), m.face, m.leg)
         boxes = m2.primitives()
         fl1 = [bx for bx in boxes if bx.name.endswith("flange1")]
         if not fl1:
@@ -362,12 +360,8 @@ def _build_bracing(b: _Builder) -> None:
             if cfg.bracing[p] == "X":
                 r_a, r_b = leg_end(left, lo, False, True), leg_end(right, hi, True, True)
                 l_a, l_b = leg_end(right, lo, False, False), leg_end(left, hi, True, False)
-                mr, war, awr, _, _ = _brace(
-                    b, f"diag_f{face}_p{p}_r", "brace", dsec, face, r_a, r_b, True, False
-                )
-                ml, wal, awl, _, _ = _brace(
-                    b, f"diag_f{face}_p{p}_l", "brace", dsec, face, l_a, l_b, False, False
-                )
+                mr, war, awr, _, _ = _brace(b, f"diag_f{face}_p{p}_r", "brace", dsec, face, r_a, r_b, True, False)
+                ml, wal, awl, _, _ = _brace(b, f"diag_f{face}_p{p}_l", "brace", dsec, face, l_a, l_b, False, False)
                 b.members += [mr, ml]
                 tr, _ = _line_intersection(war, awr, wal, awl)
                 lr = float(np.linalg.norm(r_b.wp - r_a.wp))
@@ -375,9 +369,7 @@ def _build_bracing(b: _Builder) -> None:
                 o = war + tr * awr
                 pid = f"filler_f{face}_p{p}"
                 _filler(b, pid, o, awr, face, d_in, (mr.id, ml.id))
-                b.add_bolt(
-                    cfg.bolt_bracing, o, b.normals[face], (-dsec.t, d_in + dsec.t), (mr.id, ml.id), (pid,)
-                )
+                b.add_bolt(cfg.bolt_bracing, o, b.normals[face], (-dsec.t, d_in + dsec.t), (mr.id, ml.id), (pid,))
             else:
                 sm, swa, saw, sea, seb = struts[(face, hi)]
                 sl = float(np.linalg.norm(seb.wp - sea.wp))
@@ -386,9 +378,7 @@ def _build_bracing(b: _Builder) -> None:
                     apex = swa + t_on * saw
                     ea = leg_end(leg, lo, False, False)
                     eb = _End(apex, 0.0)
-                    mk, _, _, _, _ = _brace(
-                        b, f"diag_f{face}_p{p}_{tag}", "brace", dsec, face, ea, eb, False, False
-                    )
+                    mk, _, _, _, _ = _brace(b, f"diag_f{face}_p{p}_{tag}", "brace", dsec, face, ea, eb, False, False)
                     b.members.append(mk)
                     d_in = _depth_at(sea, seb, t_on / sl)
                     pid = f"filler_f{face}_p{p}_{tag}"
@@ -415,17 +405,13 @@ def _build_gussets(b: _Builder) -> None:
         pid = f"gusset_l{leg}_f{face}_k{level}"
         # gusset-to-leg bolts on the leg gauge line, on the side of the node away from the outside
         # diagonal (which bolts straight through leg flange and gusset)
-        outside_v = [
-            float(np.dot(np.asarray(b.bolts[i].origin) - heel, d)) for i in idxs if b.bolts[i].grip[0] < 0
-        ]
+        outside_v = [float(np.dot(np.asarray(b.bolts[i].origin) - heel, d)) for i in idxs if b.bolts[i].grip[0] < 0]
         side = -1.0 if outside_v and np.mean(outside_v) > 0 else 1.0
         leg_bolts = []
         leg_id = _leg_id_at(b, leg, s_node)
         for v in (0.0, side * 0.08, side * 0.16):
             o = heel + v * d + cfg.leg_gauge * m
-            leg_bolts.append(
-                b.add_bolt(cfg.bolt_leg, o, n, (0.0, lsec.t + cfg.plate_thickness), (leg_id,), (pid,))
-            )
+            leg_bolts.append(b.add_bolt(cfg.bolt_leg, o, n, (0.0, lsec.t + cfg.plate_thickness), (leg_id,), (pid,)))
         uv = []
         for i in list(idxs) + leg_bolts:
             rel = np.asarray(b.bolts[i].origin) - heel
@@ -435,16 +421,12 @@ def _build_gussets(b: _Builder) -> None:
         v_min = min(v - cfg.plate_edge for _, v, _ in uv)
         v_max = max(v + cfg.plate_edge for _, v, _ in uv)
         corner = heel + u_min * m + v_min * d + lsec.t * n
-        box = box_from_corner(
-            pid, "plate", pid, corner, (m, d, n), (u_max - u_min, v_max - v_min, cfg.plate_thickness)
-        )
+        box = box_from_corner(pid, "plate", pid, corner, (m, d, n), (u_max - u_min, v_max - v_min, cfg.plate_thickness))
         conn = sorted({mm for i in idxs for mm in b.bolts[i].members} | {leg_id})
         b.plates.append(Plate(pid, "gusset", box, tuple(conn), leg))
         for i in idxs:
             bolt = b.bolts[i]
-            b.bolts[i] = Bolt(
-                bolt.id, bolt.size, bolt.origin, bolt.axis, bolt.grip, bolt.members, bolt.plates + (pid,)
-            )
+            b.bolts[i] = Bolt(bolt.id, bolt.size, bolt.origin, bolt.axis, bolt.grip, bolt.members, bolt.plates + (pid,))
 
 
 def generate_tower(cfg: TowerConfig) -> Tower:

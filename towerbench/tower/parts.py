@@ -136,9 +136,7 @@ class Bolt:
                 spec.hex_radius,
             ),
             cylinder_along(f"{self.id}/shank", "bolt_shank", self.id, o + d0 * ax, ax, shank_len, spec.d / 2),
-            cylinder_along(
-                f"{self.id}/nut", "nut", self.id, o + d1 * ax, ax, spec.nut_height, spec.hex_radius
-            ),
+            cylinder_along(f"{self.id}/nut", "nut", self.id, o + d1 * ax, ax, spec.nut_height, spec.hex_radius),
         ]
 
 
@@ -203,5 +201,3 @@ class Tower:
         foot, z = self.leg_axis(leg)
         x, y, _, _ = leg_dirs(self.config, leg)
         return foot + s * z, frame_quat(x, y, z)
-
-

@@ -55,8 +55,7 @@ _TABLE_MM: dict[str, tuple[float, float, float, float]] = {
 }
 
 SECTIONS: dict[str, AngleSection] = {
-    name: AngleSection(name, b / 1000.0, t / 1000.0, r / 1000.0, m)
-    for name, (b, t, r, m) in _TABLE_MM.items()
+    name: AngleSection(name, b / 1000.0, t / 1000.0, r / 1000.0, m) for name, (b, t, r, m) in _TABLE_MM.items()
 }
 
 

@@ -88,9 +88,7 @@ def tower_urdf(primitives: Sequence[Primitive], name: str = "tower", cylinder_me
     lines = ['<?xml version="1.0"?>', f"<robot name={quoteattr(name)}>"]
     for kind, rgba in _COLOURS.items():
         lines.append(f'  <material name="{kind}"><color rgba="{rgba}"/></material>')
-    inertial = (
-        '    <inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>'
-    )
+    inertial = '    <inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>'
     lines += [f'  <link name="{BASE_LINK}">', inertial, "  </link>"]
     for owner, prims in groups.items():
         lines.append(f"  <link name={quoteattr(owner)}>")
@@ -131,8 +129,10 @@ def primitives_from_urdf(path: str | Path) -> list[Primitive]:
     out: list[Primitive] = []
     for link in root.iter("link"):
         owner = link.get("name", "")
-        kinds = [v.find("material").get("name", "leg") if v.find("material") is not None else "leg"
-                 for v in link.findall("visual")]
+        kinds = [
+            v.find("material").get("name", "leg") if v.find("material") is not None else "leg"
+            for v in link.findall("visual")
+        ]
         for k, col in enumerate(link.findall("collision")):
             org = col.find("origin")
             xyz = [float(v) for v in (org.get("xyz", "0 0 0") if org is not None else "0 0 0").split()]
@@ -146,8 +146,9 @@ def primitives_from_urdf(path: str | Path) -> list[Primitive]:
                 half = tuple(0.5 * float(v) for v in box.get("size", "0 0 0").split())
                 out.append(Box(name, kind, owner, tuple(xyz), quat, half))
             elif cyl is not None:
-                out.append(Cylinder(name, kind, owner, tuple(xyz), quat, float(cyl.get("radius")),
-                                    float(cyl.get("length"))))
+                out.append(
+                    Cylinder(name, kind, owner, tuple(xyz), quat, float(cyl.get("radius")), float(cyl.get("length")))
+                )
             else:
                 raise ValueError(f"{path}: link {owner!r} has a collision geometry that is not a box or cylinder")
     return out
