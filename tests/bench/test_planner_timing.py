@@ -12,8 +12,9 @@ trials run in a freshly forked process each (OMPL seeds its RNG once per process
 inside the child, and the fork round trip (fork, problem build, result pickling, wait) is printed separately,
 since the runner pays it outside the trial's clock.
 
-Only :mod:`towerbench.problem`, :mod:`towerbench.planner` and :mod:`towerbench.kernels` are used, so the same
-file runs before and after a restructuring of the rest of the package::
+It uses :mod:`towerbench.problem`, :mod:`towerbench.planner`, :mod:`towerbench.kernels` and the engine's fork
+helper (:func:`towerbench.experiment.trial.in_fresh_process`); the copy that ran on ``ea922a0`` (before the
+restructuring, which moved that helper) carried its own fork helper. Run it on two code states with::
 
     python -m pytest -m bench tests/bench/test_planner_timing.py -s -q
 
@@ -27,7 +28,6 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import os
-import pickle
 import platform
 import statistics
 import time
@@ -38,6 +38,7 @@ from typing import Any, TypeVar
 import numpy as np
 import pytest
 
+from towerbench.experiment.trial import in_fresh_process
 from towerbench.kernels import warm_up
 from towerbench.planner import Budget, make_planner
 from towerbench.problem import make_problem
@@ -70,35 +71,6 @@ def _env_list(name: str, default: Sequence[Any], cast: Callable[[str], Any]) -> 
     return [cast(v.strip()) for v in raw.split(",") if v.strip()] if raw else list(default)
 
 
-def _in_fork(fn: Callable[[], T]) -> T:
-    """``fn()`` in a forked child (the runner's fresh process per OMPL trial); its pickled result."""
-    read_fd, write_fd = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: never return into pytest
-        code = 1
-        try:
-            os.close(read_fd)
-            try:
-                payload = pickle.dumps((True, fn()))
-            except BaseException as err:  # noqa: BLE001 - reported by the parent
-                payload = pickle.dumps((False, f"{type(err).__name__}: {err}"))
-            with os.fdopen(write_fd, "wb") as fh:
-                fh.write(payload)
-            code = 0
-        finally:
-            os._exit(code)
-    os.close(write_fd)
-    with os.fdopen(read_fd, "rb") as fh:
-        data = fh.read()
-    _, status = os.waitpid(pid, 0)
-    if not data:
-        raise RuntimeError(f"the forked trial died without a result (wait status {status})")
-    ok, value = pickle.loads(data)
-    if not ok:
-        raise RuntimeError(f"the forked trial raised {value}")
-    return value
-
-
 def _trial(planner: str, region: int, query: int, seed: int, world: Any) -> dict[str, Any]:
     """One timed trial, in this process or (``isolate_trials``) in a fresh fork, as the runner runs it."""
     plugin = make_planner(planner)  # default parameters
@@ -123,7 +95,7 @@ def _trial(planner: str, region: int, query: int, seed: int, world: Any) -> dict
         rec["fork_s"] = None
     else:
         t0 = time.perf_counter()
-        rec = _in_fork(solve)
+        rec = in_fresh_process(solve)
         rec["fork_s"] = time.perf_counter() - t0 - rec["wall_s"]
     rec.update(planner=planner, region=region, query=query, seed=seed)
     return rec

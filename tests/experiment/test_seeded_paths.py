@@ -5,8 +5,10 @@ frozen queries (region 2 queries 0 and 1, region 1 query 0), seed 0, run 0. ``te
 holds, per case, the status, the success flag, the iteration count, the number of waypoints and the SHA-256 of
 the path's float64 bytes; each case is replanned and compared bit for bit.
 
-A trial here is a benchmark trial (``towerbench run``), rebuilt from the public API only
-(:func:`towerbench.problem.make_problem`, :mod:`towerbench.planner`):
+A trial here is a benchmark trial (``towerbench run``), rebuilt from the public API
+(:func:`towerbench.problem.make_problem`, :mod:`towerbench.planner`) and the engine's fork helper
+(:func:`towerbench.experiment.trial.in_fresh_process`), not through ``run_trials``, so the loop it fences is
+not the loop that checks it:
 
 * the Generator is ``default_rng(SeedSequence([seed, region, query, run]))``, the trial engine's derivation;
 * one world per region, shared by its trials (as a job shares it), a fresh planner per trial;
@@ -38,16 +40,15 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
-import pickle
 import platform
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
 import pytest
 
+from towerbench.experiment.trial import in_fresh_process
 from towerbench.planner import Budget, available_planners, get_planner_class, make_planner
 from towerbench.problem import make_problem
 
@@ -137,42 +138,6 @@ def environment() -> dict[str, str]:
     return env
 
 
-def in_fork(fn: Callable[[], T]) -> T:
-    """Run ``fn()`` in a forked child and return its pickled result (the runner's fresh-process trial).
-
-    The child is a copy of this process (world built, kernels compiled, OMPL's RNG never started here) and
-    leaves through ``os._exit``, so it runs none of pytest's teardown.
-
-    Raises:
-        RuntimeError: The child raised or died without a result.
-    """
-    read_fd, write_fd = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child
-        code = 1
-        try:
-            os.close(read_fd)
-            try:
-                payload = pickle.dumps((True, fn()))
-            except BaseException as err:  # noqa: BLE001 - reported by the parent
-                payload = pickle.dumps((False, f"{type(err).__name__}: {err}"))
-            with os.fdopen(write_fd, "wb") as fh:
-                fh.write(payload)
-            code = 0
-        finally:
-            os._exit(code)
-    os.close(write_fd)
-    with os.fdopen(read_fd, "rb") as fh:
-        data = fh.read()
-    _, status = os.waitpid(pid, 0)
-    if not data:
-        raise RuntimeError(f"the forked trial died without a result (wait status {status})")
-    ok, value = pickle.loads(data)
-    if not ok:
-        raise RuntimeError(f"the forked trial raised {value}")
-    return value
-
-
 def path_digest(path: Any) -> str | None:
     """SHA-256 of the path's float64 bytes (row-major), None without a path."""
     return None if path is None else hashlib.sha256(np.asarray(path, np.float64).tobytes()).hexdigest()
@@ -206,7 +171,7 @@ def run_case(planner: str, space: str, region: int, query: int, world: Any) -> d
             "path_sha256": path_digest(res.path) if keep_path else None,
         }
 
-    return in_fork(trial) if plugin.isolate_trials else trial()
+    return in_fresh_process(trial) if plugin.isolate_trials else trial()
 
 
 class Worlds:
